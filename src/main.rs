@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use hexapod_kinematics::{
-    BodyPose, GRAVITY, LegId, MassPoint, Robot, RobotConfig, SupportPolygon, load_robot,
+    BodyPose, GRAVITY, LegId, MassPoint, Robot, RobotConfig, SupportPolygon,
     nalgebra::{Vector2, Vector3},
     zmp,
 };
@@ -39,11 +39,11 @@ enum Command {
 fn load(robot: &Option<PathBuf>) -> Result<(Robot, RobotConfig)> {
     match robot {
         Some(path) => {
-            let robot = load_robot(path)?;
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("{}: cannot read", path.display()))?;
-            let cfg = RobotConfig::parse(&text, &path.display().to_string())?;
-            Ok((robot, cfg))
+            let file = path.display().to_string();
+            let text =
+                std::fs::read_to_string(path).with_context(|| format!("{file}: cannot read"))?;
+            let cfg = RobotConfig::parse(&text, &file)?;
+            Ok((Robot::from_config(&cfg, &file)?, cfg))
         }
         None => Ok((Robot::seed(), RobotConfig::default_robot())),
     }

@@ -85,7 +85,7 @@ pub struct LegConfig {
 /// Why a robot description could not be loaded.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    #[error("{file}: cannot read: {source}")]
+    #[error("{file}: cannot read")]
     Io {
         file: String,
         #[source]
@@ -110,7 +110,7 @@ impl RobotConfig {
     pub fn parse(text: &str, file: &str) -> Result<Self, ConfigError> {
         toml::from_str(text).map_err(|e| ConfigError::Parse {
             file: file.to_owned(),
-            message: e.to_string().trim_end().replace('\n', " "),
+            message: describe_toml_error(text, &e),
         })
     }
 
@@ -124,6 +124,27 @@ impl RobotConfig {
     /// Serialize back to TOML (round-trips through [`RobotConfig::parse`]).
     pub fn to_toml(&self) -> String {
         toml::to_string(self).unwrap_or_default()
+    }
+}
+
+/// One line: where (line, column and the text there) and what, e.g.
+/// "line 48, column 1 (`[leg_types.corner.femur]`): missing field `mass_kg`".
+pub fn describe_toml_error(text: &str, e: &toml::de::Error) -> String {
+    let what = e.message().trim_end().replace('\n', " ");
+    match e.span() {
+        Some(span) => {
+            let start = span.start.min(text.len());
+            let before = &text.as_bytes()[..start];
+            let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
+            let line_start = before
+                .iter()
+                .rposition(|&b| b == b'\n')
+                .map_or(0, |i| i + 1);
+            let column = text[line_start..start].chars().count() + 1;
+            let snippet = text[line_start..].lines().next().unwrap_or("").trim();
+            format!("line {line}, column {column} (`{snippet}`): {what}")
+        }
+        None => what,
     }
 }
 

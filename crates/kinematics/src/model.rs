@@ -265,46 +265,55 @@ impl LegModel {
                 min_m: e.abs(),
             });
         }
-        let rho2 = r2 - e * e;
-        let rho = rho2.max(0.0).sqrt();
-        let th1 = target.y.atan2(target.x) - e.atan2(rho);
-
-        // Planar problem in the coxa frame: femur joint at (a_femur, d_coxa).
-        let u = rho - femur.a;
-        let w = target.z - coxa.d;
+        let rho_abs = (r2 - e * e).max(0.0).sqrt();
+        let azimuth = target.y.atan2(target.x);
         let l2 = tibia.a;
         let l3 = self.foot_offset;
-        let dist = (u * u + w * w).sqrt();
         let (dmin, dmax) = ((l2 - l3).abs(), l2 + l3);
-        let c = (u * u + w * w - l2 * l2 - l3 * l3) / (2.0 * l2 * l3);
-        let c = if (c.abs() - 1.0) > 0.0 && (c.abs() - 1.0) < 1e-12 {
-            c.signum()
-        } else {
-            c
-        };
-        if !(-1.0..=1.0).contains(&c) {
-            return Err(IkError::OutOfReach {
-                leg,
-                distance_m: dist,
-                min_m: dmin,
-                max_m: dmax,
-            });
+
+        // Four candidate solutions: the foot outside (ρ > 0) or inside (ρ < 0, under the body)
+        // of the coxa axis, and knee up or down. The first within the joint limits wins; for the
+        // seed's legs at most one is, except on the limits themselves.
+        let mut first_err = None;
+        for rho in [rho_abs, -rho_abs] {
+            let th1 = azimuth - e.atan2(rho);
+            // Planar problem in the coxa frame: femur joint at (a_femur, d_coxa).
+            let u = rho - femur.a;
+            let w = target.z - coxa.d;
+            let c = (u * u + w * w - l2 * l2 - l3 * l3) / (2.0 * l2 * l3);
+            // Within rounding of full extension or full fold.
+            let c = if c.abs() > 1.0 && c.abs() < 1.0 + 1e-12 {
+                c.signum()
+            } else {
+                c
+            };
+            if !(-1.0..=1.0).contains(&c) {
+                first_err.get_or_insert(IkError::OutOfReach {
+                    leg,
+                    distance_m: (u * u + w * w).sqrt(),
+                    min_m: dmin,
+                    max_m: dmax,
+                });
+                continue;
+            }
+            let acos = c.acos();
+            for th3_dh in [acos, -acos] {
+                let kappa = -th3_dh; // tibia direction relative to the femur in the plane
+                let th2_dh = w.atan2(u) - (l3 * kappa.sin()).atan2(l2 + l3 * kappa.cos());
+                let q = [
+                    wrap(th1 - coxa.theta_offset),
+                    wrap(th2_dh - femur.theta_offset),
+                    wrap(th3_dh - tibia.theta_offset),
+                ];
+                match self.check_limits(&q) {
+                    Ok(q) => return Ok(q),
+                    Err(err) => {
+                        first_err.get_or_insert(err);
+                    }
+                }
+            }
         }
-        let solve = |th3_dh: f64| -> LegAngles {
-            let kappa = -th3_dh; // tibia direction relative to the femur in the plane
-            let th2_dh = w.atan2(u) - (l3 * kappa.sin()).atan2(l2 + l3 * kappa.cos());
-            [
-                wrap(th1 - coxa.theta_offset),
-                wrap(th2_dh - femur.theta_offset),
-                wrap(th3_dh - tibia.theta_offset),
-            ]
-        };
-        let acos = c.acos();
-        let first = self.check_limits(&solve(acos));
-        match first {
-            Ok(q) => Ok(q),
-            Err(e1) => self.check_limits(&solve(-acos)).map_err(|_| e1),
-        }
+        Err(first_err.unwrap_or(IkError::NonFinite { leg }))
     }
 
     /// Inverse kinematics from a foot target in the body frame.

@@ -1,0 +1,89 @@
+//! The `hexapodd` binary as a user runs it.
+
+use std::process::Command;
+
+fn hexapodd(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_hexapodd"))
+        .args(args)
+        .output()
+        .expect("run hexapodd")
+}
+
+#[test]
+fn help_describes_the_commands() {
+    let out = hexapodd(&["--help"]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("--robot"));
+    assert!(text.contains("pose"));
+}
+
+#[test]
+fn default_command_prints_the_standing_pose() {
+    let out = hexapodd(&[]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    for leg in ["L1", "L2", "L3", "R1", "R2", "R3"] {
+        let line = text
+            .lines()
+            .find(|l| l.starts_with(leg))
+            .unwrap_or_else(|| panic!("no line for {leg}:\n{text}"));
+        // Three angles and six coordinates; the feet are on the floor (world z = 0) and
+        // 0.15 m below the body.
+        let nums: Vec<f64> = line
+            .split([' ', '(', ')', ','])
+            .filter_map(|t| t.parse().ok())
+            .collect();
+        assert_eq!(nums.len(), 9, "{line}");
+        assert!((nums[5] + 0.15).abs() < 1e-4, "{line}");
+        assert!(nums[8].abs() < 1e-4, "{line}");
+    }
+    assert!(text.contains("stability margin"));
+}
+
+#[test]
+fn config_command_round_trips() {
+    let out = hexapodd(&["config"]);
+    assert!(out.status.success());
+    let dir = std::env::temp_dir().join(format!("hexapodd-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("robot.toml");
+    std::fs::write(&path, &out.stdout).unwrap();
+    let again = hexapodd(&["--robot", path.to_str().unwrap()]);
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
+    assert_eq!(again.stdout, hexapodd(&[]).stdout);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn bad_robot_file_exits_non_zero_with_one_line() {
+    let dir = std::env::temp_dir().join(format!("hexapodd-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("robot.toml");
+    let text = hexapod_kinematics::DEFAULT_ROBOT_TOML.replacen(
+        "mass_kg = 0.84121130",
+        "mass_kg = -1.0",
+        1,
+    );
+    std::fs::write(&path, text).unwrap();
+    let out = hexapodd(&["--robot", path.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("robot.toml") && err.contains("body.mass_kg"),
+        "{err}"
+    );
+    let out = hexapodd(&["--robot", "/nonexistent.toml"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent.toml"));
+    std::fs::remove_dir_all(&dir).ok();
+}
