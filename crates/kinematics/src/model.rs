@@ -211,6 +211,18 @@ impl LegModel {
         self.frames(q).foot
     }
 
+    /// Foot velocity in {0} from the joint rates: `Σᵢ ẑᵢ × (p_foot − oᵢ) q̇ᵢ` (the geometric
+    /// Jacobian of the foot applied to q̇).
+    pub fn foot_velocity(&self, q: &LegAngles, qd: &[f64; 3]) -> Vector3<f64> {
+        let fr = self.frames(q);
+        (0..3)
+            .map(|i| {
+                let z = fr.links[i].rotation.matrix().column(2).into_owned();
+                z.cross(&(fr.foot - fr.links[i].translation.vector)) * qd[i]
+            })
+            .sum()
+    }
+
     /// Foot position in the body frame.
     pub fn foot_in_body(&self, q: &LegAngles) -> Vector3<f64> {
         (self.mount * Point3::from(self.foot_in_leg(q))).coords

@@ -295,3 +295,17 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    #[test]
+    fn foot_velocity_is_the_derivative_of_fk(
+        leg in leg_strategy(), q in angles_strategy(), qd in prop::array::uniform3(-5.0..5.0f64),
+    ) {
+        let r = robot();
+        let model = r.leg(leg);
+        let h = 1e-6;
+        let at = |t: f64| model.foot_in_leg(&std::array::from_fn(|i| q[i] + t * qd[i]));
+        let fd = (at(h) - at(-h)) / (2.0 * h);
+        prop_assert!((model.foot_velocity(&q, &qd) - fd).norm() < 1e-7 * (1.0 + fd.norm()));
+    }
+}

@@ -1,0 +1,156 @@
+//! The seed's verification scenarios (App. G) as reusable building blocks: a single leg on a
+//! fixed base (G.1) and the scripted open-loop tripod walk (G.2.4).
+//!
+//! The scripted walk is the seed's verification gait, not the project's gait generator (crate
+//! `gait`): fixed tripods, straight strokes, a sine-shaped lift.
+
+use nalgebra::Vector3;
+
+use hexapod_kinematics::{FrameMotion, IkError, JointAngles, LegId, LegMotion, Robot};
+
+use crate::servo::{ServoParams, ServoState};
+
+/// One sample of a fixed-base single-leg run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LegSample {
+    pub time_s: f64,
+    pub angles: [f64; 3],
+    pub velocities: [f64; 3],
+    /// Foot position in the leg frame {0}.
+    pub foot: Vector3<f64>,
+    pub foot_velocity: Vector3<f64>,
+    pub torques: [f64; 3],
+    /// Force the leg exerts on its base, {0}.
+    pub base_force: Vector3<f64>,
+}
+
+/// App. G.1: one leg on a fixed, upright base in gravity, starting at `start` and commanded to
+/// `target` at t = 0, servo model and Newton–Euler loads as in the full model. One sample per
+/// step.
+pub fn single_leg_step(
+    robot: &Robot,
+    leg: LegId,
+    servo: &ServoParams,
+    start: [f64; 3],
+    target: [f64; 3],
+    dt: f64,
+    duration_s: f64,
+) -> Vec<LegSample> {
+    let model = robot.leg(leg);
+    let mut servos = start.map(ServoState::at);
+    let mut torques = [0.0; 3];
+    let base = FrameMotion::upright_at_rest();
+    let n = (duration_s / dt).round() as usize;
+    let mut out = Vec::with_capacity(n);
+    for k in 0..n {
+        let q = servos.map(|s| s.angle);
+        let qd = servos.map(|s| s.velocity);
+        let mut qdd = [0.0; 3];
+        for j in 0..3 {
+            qdd[j] = servos[j].step(servo, target[j], model.links[j].limits, torques[j], dt);
+        }
+        let d = model.newton_euler(&LegMotion { q, qd, qdd }, &base, &Vector3::zeros());
+        torques = d.torques;
+        out.push(LegSample {
+            time_s: k as f64 * dt,
+            angles: q,
+            velocities: qd,
+            foot: model.foot_in_leg(&q),
+            foot_velocity: model.foot_velocity(&q, &qd),
+            torques: d.torques,
+            base_force: d.force_on_base,
+        });
+    }
+    out
+}
+
+/// The two tripods of App. G.2.4: {L1, L3, R2} and {R1, R3, L2}.
+pub const TRIPOD_A: [LegId; 3] = [LegId::L1, LegId::L3, LegId::R2];
+pub const TRIPOD_B: [LegId; 3] = [LegId::R1, LegId::R3, LegId::L2];
+
+/// App. G.2.4's scripted tripod walk, straight ahead.
+///
+/// `step_length_m` is the stroke, AEP − PEP: each tripod pushes the body that far during its
+/// half-cycle stance, so the body advances `2 × step_length_m` per gait period. From standing, the first half cycle moves tripod A through the air from the normal position
+/// to its front extreme (AEP) while tripod B pushes to its rear extreme (PEP); after that the
+/// tripods alternate full strokes. Feet move in straight lines in x (body frame); the swing
+/// lifts the foot by `lift_m` with a sine profile.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TripodScript {
+    pub step_length_m: f64,
+    pub period_s: f64,
+    pub lift_m: f64,
+}
+
+impl Default for TripodScript {
+    fn default() -> Self {
+        Self {
+            step_length_m: 0.05,
+            period_s: 1.0,
+            lift_m: 0.03,
+        }
+    }
+}
+
+impl TripodScript {
+    /// Foot offsets from the normal position (x forward, z up) for a leg of tripod A (`a`) or
+    /// B at time t.
+    ///
+    /// Stance: x falls linearly from +v/2 (AEP) to −v/2 (PEP) over half a cycle. Swing: a cubic
+    /// Hermite from PEP to AEP whose end slopes equal the stance slope, so a foot lifts off and
+    /// touches down at rest relative to the floor (no scuffing); the lift is
+    /// `lift (1 − cos 2πs) / 2`, zero vertical speed at both ends. The start-up half cycle
+    /// accelerates from rest the same way.
+    fn offset(&self, a: bool, t: f64) -> (f64, f64) {
+        let half = self.period_s / 2.0;
+        let v = self.step_length_m;
+        let lift = |s: f64| self.lift_m * (1.0 - (2.0 * std::f64::consts::PI * s).cos()) / 2.0;
+        // Cubic Hermite on s ∈ [0, 1] with end values x0, x1 and end slopes m0, m1.
+        let hermite = |s: f64, x0: f64, x1: f64, m0: f64, m1: f64| {
+            let (s2, s3) = (s * s, s * s * s);
+            (2.0 * s3 - 3.0 * s2 + 1.0) * x0
+                + (s3 - 2.0 * s2 + s) * m0
+                + (-2.0 * s3 + 3.0 * s2) * x1
+                + (s3 - s2) * m1
+        };
+        if t < half {
+            let s = t / half;
+            return if a {
+                (hermite(s, 0.0, v / 2.0, 0.0, -v), lift(s))
+            } else {
+                (-v / 2.0 * s * s, 0.0)
+            };
+        }
+        // Steady cycle: phase 0–½ tripod A in stance (AEP → PEP), B in swing; ½–1 swapped.
+        let phase = ((t - half) / self.period_s).fract();
+        let (stance, s) = if phase < 0.5 {
+            (a, phase * 2.0)
+        } else {
+            (!a, phase * 2.0 - 1.0)
+        };
+        if stance {
+            (v / 2.0 - v * s, 0.0)
+        } else {
+            (hermite(s, -v / 2.0, v / 2.0, -v, -v), lift(s))
+        }
+    }
+
+    /// Commanded body speed, m/s: one stroke per half period.
+    pub fn speed_m_s(&self) -> f64 {
+        2.0 * self.step_length_m / self.period_s
+    }
+
+    /// Body-frame foot targets at time t.
+    pub fn feet(&self, robot: &Robot, t: f64) -> [Vector3<f64>; 6] {
+        std::array::from_fn(|i| {
+            let leg = LegId::ALL[i];
+            let (dx, dz) = self.offset(TRIPOD_A.contains(&leg), t);
+            robot.normal_foot(leg) + Vector3::new(dx, 0.0, dz)
+        })
+    }
+
+    /// Joint targets at time t.
+    pub fn joints(&self, robot: &Robot, t: f64) -> Result<JointAngles, IkError> {
+        robot.ik_body(&self.feet(robot, t))
+    }
+}
