@@ -8,7 +8,7 @@
 use nalgebra::{Matrix3, Vector3};
 
 use crate::leg::{LegAngles, LegId};
-use crate::model::{LegModel, Robot};
+use crate::model::{LegModel, Robot, Transform};
 
 /// Standard gravity, m/s².
 pub const GRAVITY: f64 = 9.81;
@@ -81,7 +81,17 @@ impl LegModel {
         base: &FrameMotion,
         foot_force: &Vector3<f64>,
     ) -> LegDynamics {
-        let t = self.link_transforms(&m.q);
+        self.newton_euler_with(&self.link_transforms(&m.q), m, base, foot_force)
+    }
+
+    /// [`LegModel::newton_euler`] with the link transforms of `m.q` precomputed.
+    pub fn newton_euler_with(
+        &self,
+        t: &[Transform; 3],
+        m: &LegMotion,
+        base: &FrameMotion,
+        foot_force: &Vector3<f64>,
+    ) -> LegDynamics {
         let z = Vector3::z();
         // Outward recursion (eqs. 7.15–7.20): each quantity in its own link frame.
         let mut omega = base.omega;
@@ -158,10 +168,23 @@ impl Robot {
         body: &BodyMotion,
         foot_force_body: &Vector3<f64>,
     ) -> LegDynamics {
+        let t = self.leg(leg).link_transforms(&motion.q);
+        self.leg_dynamics_with(leg, &t, motion, body, foot_force_body)
+    }
+
+    /// [`Robot::leg_dynamics`] with the leg's link transforms of `motion.q` precomputed.
+    pub fn leg_dynamics_with(
+        &self,
+        leg: LegId,
+        t: &[Transform; 3],
+        motion: &LegMotion,
+        body: &BodyMotion,
+        foot_force_body: &Vector3<f64>,
+    ) -> LegDynamics {
         let l = self.leg(leg);
         let r = l.mount.rotation.matrix();
         let base = body.carried_to(r, &l.mount.translation.vector);
-        let mut d = l.newton_euler(motion, &base, &(r.transpose() * foot_force_body));
+        let mut d = l.newton_euler_with(t, motion, &base, &(r.transpose() * foot_force_body));
         d.force_on_base = r * d.force_on_base;
         d.torque_on_base = r * d.torque_on_base;
         for a in &mut d.link_com_accel {

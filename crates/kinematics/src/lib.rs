@@ -7,7 +7,8 @@
 //! - forward kinematics of every frame (world ← body ← mount ← coxa ← femur ← tibia ← foot,
 //!   Craig's modified DH) and closed-form inverse kinematics per leg (seed ch. 5–6);
 //! - recursive Newton–Euler dynamics of a leg on the moving body (seed §7.2);
-//! - the zero-moment point, support polygon and stability margin (seed §9).
+//! - the zero-moment point, support polygon and stability margin (seed §9);
+//! - the actuator/sensor interface [`RobotIo`] that the simulator and the driver implement.
 //!
 //! It does not own servo, contact or body integration (crate `sim`), gait generation (`gait`)
 //! or hardware I/O (`driver`). Units are SI throughout.
@@ -24,12 +25,14 @@
 
 pub mod config;
 pub mod dynamics;
+pub mod io;
 pub mod leg;
 pub mod model;
 pub mod zmp;
 
 pub use config::{ConfigError, DEFAULT_ROBOT_TOML, RobotConfig, load_robot};
 pub use dynamics::{BodyMotion, FrameMotion, GRAVITY, LegDynamics, LegMotion};
+pub use io::{ImageFrame, RobotIo};
 pub use leg::{Joint, JointAngles, LegAngles, LegId, UnknownLeg};
 pub use model::{
     BodyPose, IkError, LegFrames, LegModel, Link, MassProperties, Robot, Transform, dh_transform,

@@ -50,6 +50,11 @@ pub struct Link {
 /// repeated, which is not a rotation for most α; this is the textbook form (Craig, eq. 3.6).
 pub fn dh_transform(alpha: f64, a: f64, d: f64, theta: f64) -> Transform {
     let (sa, ca) = alpha.sin_cos();
+    dh_transform_sc(sa, ca, a, d, theta)
+}
+
+/// [`dh_transform`] with `sin α`, `cos α` given (they are constants of a link).
+fn dh_transform_sc(sa: f64, ca: f64, a: f64, d: f64, theta: f64) -> Transform {
     let (st, ct) = theta.sin_cos();
     #[rustfmt::skip]
     let r = Matrix3::new(
@@ -160,6 +165,8 @@ pub struct LegModel {
     pub links: [Link; 3],
     /// Foot position on the tibia frame's x axis, m.
     pub foot_offset: f64,
+    /// `(sin α, cos α)` of each link, cached by [`LegModel::new`].
+    alpha_sin_cos: [(f64, f64); 3],
 }
 
 impl LegModel {
@@ -178,6 +185,7 @@ impl LegModel {
             ),
             links,
             foot_offset,
+            alpha_sin_cos: links.map(|l| l.alpha.sin_cos()),
         }
     }
 
@@ -190,13 +198,18 @@ impl LegModel {
     pub fn link_transforms(&self, q: &LegAngles) -> [Transform; 3] {
         std::array::from_fn(|i| {
             let l = &self.links[i];
-            dh_transform(l.alpha, l.a, l.d, q[i] + l.theta_offset)
+            let (sa, ca) = self.alpha_sin_cos[i];
+            dh_transform_sc(sa, ca, l.a, l.d, q[i] + l.theta_offset)
         })
     }
 
     /// Forward kinematics of every frame, in {0}.
     pub fn frames(&self, q: &LegAngles) -> LegFrames {
-        let t = self.link_transforms(q);
+        self.frames_from(&self.link_transforms(q))
+    }
+
+    /// Forward kinematics from precomputed [`LegModel::link_transforms`].
+    pub fn frames_from(&self, t: &[Transform; 3]) -> LegFrames {
         let t01 = t[0];
         let t02 = t01 * t[1];
         let t03 = t02 * t[2];
@@ -214,7 +227,11 @@ impl LegModel {
     /// Foot velocity in {0} from the joint rates: `Σᵢ ẑᵢ × (p_foot − oᵢ) q̇ᵢ` (the geometric
     /// Jacobian of the foot applied to q̇).
     pub fn foot_velocity(&self, q: &LegAngles, qd: &[f64; 3]) -> Vector3<f64> {
-        let fr = self.frames(q);
+        self.foot_velocity_from(&self.frames(q), qd)
+    }
+
+    /// [`LegModel::foot_velocity`] from precomputed frames.
+    pub fn foot_velocity_from(&self, fr: &LegFrames, qd: &[f64; 3]) -> Vector3<f64> {
         (0..3)
             .map(|i| {
                 let z = fr.links[i].rotation.matrix().column(2).into_owned();

@@ -1,9 +1,17 @@
 //! Simulation of the hexapod and its world (seed ch. 7–8, App. G).
 //!
-//! This crate owns the seed's dynamic model ([`ThesisModel`]: discrete servo model, spring–damper
-//! foot contact, free rigid body coupled to the legs' Newton–Euler dynamics), and will own the
-//! rapier3d rigid-body model behind the same actuator/sensor interface, the course world and the
-//! simulated camera.
+//! This crate owns
+//! - the seed's dynamic model ([`ThesisModel`]: discrete servo model, spring–damper foot
+//!   contact, free rigid body coupled to the legs' Newton–Euler dynamics) and its App. G
+//!   scenarios ([`scenarios`]);
+//! - the simulated camera: a physical pinhole fitted to the seed's floor calibration
+//!   ([`camera`]) and a renderer of the course as it sees it ([`render`]);
+//! - [`SimulatedRobot`], the simulator behind the controller's [`RobotIo`] interface.
+//!
+//! The course itself (floor, nodes, edges, tape) is described by `hexapod_nav::course`. The
+//! rapier3d rigid-body model will join behind the same interface.
+//!
+//! [`RobotIo`]: hexapod_kinematics::RobotIo
 //!
 //! ```
 //! use hexapod_kinematics::Robot;
@@ -17,11 +25,17 @@
 //! # Ok::<(), hexapod_sim::SimError>(())
 //! ```
 
+pub mod camera;
 pub mod contact;
+pub mod render;
+pub mod robot;
 pub mod scenarios;
 pub mod servo;
 pub mod thesis;
 
+pub use camera::{PinholeCamera, seed_camera};
 pub use contact::{ContactParams, ContactPhase, FootContact, FrictionModel};
+pub use render::{RenderOptions, Renderer};
+pub use robot::SimulatedRobot;
 pub use servo::{ServoParams, ServoState};
 pub use thesis::{SimError, SimParams, SimState, ThesisModel};

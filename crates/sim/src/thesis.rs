@@ -201,18 +201,43 @@ fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
 }
 
-/// Spatial inertia about the frame origin of a rigid body with mass `m`, centre of mass `c`
-/// and inertia `ic` about it, all in that frame: maps `[a; ω̇]` to `[F; τ]` (no velocity terms).
-fn spatial_inertia(m: f64, c: &Vector3<f64>, ic: &Matrix3<f64>) -> Matrix6<f64> {
-    let cx = skew(c);
-    let mut s = Matrix6::zeros();
-    s.fixed_view_mut::<3, 3>(0, 0)
-        .copy_from(&(Matrix3::identity() * m));
-    s.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-cx * m));
-    s.fixed_view_mut::<3, 3>(3, 0).copy_from(&(cx * m));
-    s.fixed_view_mut::<3, 3>(3, 3)
-        .copy_from(&(ic - cx * cx * m));
-    s
+/// Spatial inertia of a set of rigid bodies about the frame origin, accumulated as total mass,
+/// first moment `Σ m c` and rotational inertia about the origin `Σ (I_c + m (cᵀc 1 − c cᵀ))`.
+#[derive(Debug, Clone, Copy)]
+struct SpatialInertia {
+    mass: f64,
+    moment: Vector3<f64>,
+    inertia: Matrix3<f64>,
+}
+
+impl SpatialInertia {
+    fn zero() -> Self {
+        Self {
+            mass: 0.0,
+            moment: Vector3::zeros(),
+            inertia: Matrix3::zeros(),
+        }
+    }
+
+    /// Add a body of mass `m`, centre of mass `c` and inertia `ic` about it (frame axes).
+    fn add(&mut self, m: f64, c: &Vector3<f64>, ic: &Matrix3<f64>) {
+        self.mass += m;
+        self.moment += c * m;
+        let c2 = c.norm_squared();
+        self.inertia += ic + (Matrix3::from_diagonal_element(c2) - c * c.transpose()) * m;
+    }
+
+    /// The 6×6 matrix mapping `[a; ω̇]` to `[F; τ]` (no velocity terms).
+    fn matrix(&self) -> Matrix6<f64> {
+        let hx = skew(&self.moment);
+        let mut s = Matrix6::zeros();
+        s.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&Matrix3::from_diagonal_element(self.mass));
+        s.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-hx));
+        s.fixed_view_mut::<3, 3>(3, 0).copy_from(&hx);
+        s.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.inertia);
+        s
+    }
 }
 
 /// Adds `Jᵀ diag(d)_b J` for a point at `r` (body frame), where `diag(d)` is diagonal in world
@@ -336,7 +361,7 @@ impl ThesisModel {
             accel: self.accel.fixed_rows::<3>(0).into_owned(),
         };
 
-        let mut mass = Matrix6::zeros();
+        let mut legs_inertia = SpatialInertia::zero();
         let mut damping = Matrix6::zeros();
         let mut stiffness = Matrix6::zeros();
         let mut wrench = Vector6::zeros();
@@ -361,11 +386,12 @@ impl ThesisModel {
                     dt,
                 );
             }
-            let frames = leg.frames(&q);
+            let transforms = leg.link_transforms(&q);
+            let frames = leg.frames_from(&transforms);
             let mount_rot = leg.mount.rotation.matrix();
             let mount_pos = leg.mount.translation.vector;
             let foot_b = mount_pos + mount_rot * frames.foot;
-            let foot_rel_v = mount_rot * leg.foot_velocity(&q, &qd);
+            let foot_rel_v = mount_rot * leg.foot_velocity_from(&frames, &qd);
             let foot_w = self.position + rot * foot_b;
             let foot_v = self.velocity + rot * (omega.cross(&foot_b) + foot_rel_v);
             let cf = self.feet[i].update(
@@ -378,8 +404,9 @@ impl ThesisModel {
             foot_forces[i] = cf.force;
             in_contact[i] = self.feet[i].phase == ContactPhase::Contact;
 
-            let d = self.robot.leg_dynamics(
+            let d = self.robot.leg_dynamics_with(
                 leg.id,
+                &transforms,
                 &LegMotion { q, qd, qdd },
                 &base,
                 &(rot_t * cf.force),
@@ -395,8 +422,7 @@ impl ThesisModel {
                 let r_bk = mount_rot * frames.links[k].rotation.matrix();
                 let c_b = mount_pos
                     + mount_rot * (frames.links[k] * nalgebra::Point3::from(mp.com)).coords;
-                let s = spatial_inertia(mp.mass, &c_b, &(r_bk * mp.inertia * r_bk.transpose()));
-                mass += s;
+                legs_inertia.add(mp.mass, &c_b, &(r_bk * mp.inertia * r_bk.transpose()));
                 link_com[3 * i + k] = c_b;
                 link_acc[3 * i + k] = d.link_com_accel[k];
                 link_mass[3 * i + k] = mp.mass;
@@ -405,10 +431,12 @@ impl ThesisModel {
             add_point_jacobian(&mut stiffness, &foot_b, &cf.stiffness, &rot);
         }
 
-        // Legs' inertia, so far in `mass`, enters with their reaction at the old acceleration.
-        let legs_reaction = mass * self.accel;
+        // The legs' inertia enters with their reaction at the old acceleration.
+        let legs_reaction = legs_inertia.matrix() * self.accel;
         let body = &self.robot.body;
-        mass += spatial_inertia(body.mass, &body.com, &body.inertia);
+        let mut whole = legs_inertia;
+        whole.add(body.mass, &body.com, &body.inertia);
+        let mass = whole.matrix();
         let c = body.com;
         let i_o = body.inertia - skew(&c) * skew(&c) * body.mass;
         let mut bias = Vector6::zeros();
@@ -429,10 +457,13 @@ impl ThesisModel {
         // True acceleration x (body axes): (M + T D + T² K) x = f_p + M G − T K ν.
         let rhs = wrench + legs_reaction - bias + mass * gravity - stiffness * twist * dt;
         let lhs = mass + damping * dt + stiffness * (dt * dt);
-        let x = lhs
-            .cholesky()
-            .map(|ch| ch.solve(&rhs))
-            .ok_or_else(|| self.diverged("body", "the mass matrix is not positive definite"))?;
+        let x = lhs.cholesky().map(|ch| ch.solve(&rhs)).ok_or_else(|| {
+            self.diverged_at(
+                self.state.step + 1,
+                "body",
+                "the mass matrix is not positive definite",
+            )
+        })?;
         let new_accel = x - gravity;
         let delta = new_accel - self.accel;
         self.accel = new_accel;
@@ -514,10 +545,11 @@ impl ThesisModel {
         Ok(&self.state)
     }
 
-    fn diverged(&self, body: &str, what: &str) -> SimError {
+    /// A divergence at step `step`.
+    fn diverged_at(&self, step: u64, body: &str, what: &str) -> SimError {
         SimError::Diverged {
-            step: self.state.step + 1,
-            time_s: (self.state.step + 1) as f64 * self.params.dt_s,
+            step,
+            time_s: step as f64 * self.params.dt_s,
             body: body.to_owned(),
             what: what.to_owned(),
         }
@@ -525,9 +557,10 @@ impl ThesisModel {
 
     fn check_divergence(&self) -> Result<(), SimError> {
         let s = &self.state;
+        let diverged = |body: &str, what: &str| self.diverged_at(s.step, body, what);
         let finite3 = |v: &Vector3<f64>| v.iter().all(|x| x.is_finite());
         if !finite3(&s.pose.position) || !finite3(&s.velocity) || !finite3(&s.angular_velocity) {
-            return Err(self.diverged("body", "position or velocity is not finite"));
+            return Err(diverged("body", "position or velocity is not finite"));
         }
         let body = &self.robot.body;
         let energy = 0.5 * self.robot.total_mass() * s.velocity.norm_squared()
@@ -535,7 +568,7 @@ impl ThesisModel {
         // A 2.6 kg robot has no business with more than ~100 J of kinetic energy (≈ 9 m/s).
         let limit = 40.0 * self.robot.total_mass();
         if energy > limit {
-            return Err(self.diverged(
+            return Err(diverged(
                 "body",
                 &format!("kinetic energy {energy:.1} J exceeds {limit:.0} J (energy blow-up)"),
             ));
@@ -543,10 +576,13 @@ impl ThesisModel {
         for l in LegId::ALL {
             let f = &s.foot_forces[l.index()];
             if !finite3(f) || f.norm() > 1e4 {
-                return Err(self.diverged(&format!("foot {l}"), &format!("contact force {f:?} N")));
+                return Err(diverged(
+                    &format!("foot {l}"),
+                    &format!("contact force {f:?} N"),
+                ));
             }
             if s.joint_torques[l.index()].iter().any(|t| !t.is_finite()) {
-                return Err(self.diverged(&format!("leg {l}"), "joint torque is not finite"));
+                return Err(diverged(&format!("leg {l}"), "joint torque is not finite"));
             }
         }
         Ok(())

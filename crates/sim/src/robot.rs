@@ -1,0 +1,97 @@
+//! The simulated robot as the controller sees it: the thesis model stepped through each control
+//! period, and the camera rendering the course at its own frame rate.
+
+use hexapod_kinematics::{ImageFrame, JointAngles, RobotIo};
+use hexapod_nav::Course;
+
+use crate::render::Renderer;
+use crate::thesis::{SimError, SimState, ThesisModel};
+
+/// The simulator behind [`RobotIo`].
+#[derive(Debug, Clone)]
+pub struct SimulatedRobot {
+    pub model: ThesisModel,
+    pub course: Course,
+    pub renderer: Renderer,
+    /// Control period, s (50 Hz servo frames by default).
+    pub control_period_s: f64,
+    /// Camera frame period, s (15 Hz by default).
+    pub frame_period_s: f64,
+    frame: ImageFrame,
+    frame_index: u64,
+    next_frame_s: f64,
+}
+
+impl SimulatedRobot {
+    pub fn new(model: ThesisModel, course: Course, renderer: Renderer) -> Self {
+        Self {
+            model,
+            course,
+            renderer,
+            control_period_s: 0.02,
+            frame_period_s: 1.0 / 15.0,
+            frame: ImageFrame::default(),
+            frame_index: 0,
+            next_frame_s: 0.0,
+        }
+    }
+
+    pub fn state(&self) -> &SimState {
+        self.model.state()
+    }
+
+    /// Frames rendered so far.
+    pub fn frames_rendered(&self) -> u64 {
+        self.frame_index
+    }
+
+    fn render_due(&mut self) {
+        let t = self.model.state().time_s;
+        if t + 1e-12 >= self.next_frame_s {
+            let s = *self.model.state();
+            let floor = self.model.params().floor_z_m;
+            self.renderer.render(
+                &self.course,
+                &s.pose,
+                floor,
+                self.frame_index,
+                &mut self.frame,
+            );
+            self.frame.time_s = t;
+            self.frame_index += 1;
+            self.next_frame_s += self.frame_period_s;
+        }
+    }
+}
+
+impl RobotIo for SimulatedRobot {
+    type Error = SimError;
+
+    fn command(&mut self, targets: &JointAngles) -> Result<(), SimError> {
+        self.render_due();
+        let steps = (self.control_period_s / self.model.params().dt_s)
+            .round()
+            .max(1.0) as u64;
+        for _ in 0..steps {
+            self.model.step(targets)?;
+        }
+        self.render_due();
+        Ok(())
+    }
+
+    fn latest_frame(&mut self, frame: &mut ImageFrame) -> Result<bool, SimError> {
+        if self.frame_index == 0
+            || self.frame.time_s <= frame.time_s && frame.rgb.len() == self.frame.rgb.len()
+        {
+            return Ok(false);
+        }
+        frame.resize(self.frame.width, self.frame.height);
+        frame.rgb.copy_from_slice(&self.frame.rgb);
+        frame.time_s = self.frame.time_s;
+        Ok(true)
+    }
+
+    fn time_s(&self) -> f64 {
+        self.model.state().time_s
+    }
+}
