@@ -5,9 +5,50 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use hexapod_kinematics::Robot;
+use hexapod_kinematics::nalgebra::Vector3;
+use hexapod_kinematics::{BodyPose, ImageFrame, Robot, RobotIo};
+use hexapod_nav::Course;
 use hexapod_sim::scenarios::TripodScript;
-use hexapod_sim::{SimParams, ThesisModel};
+use hexapod_sim::{RenderOptions, Renderer, SimParams, SimulatedRobot, ThesisModel, seed_camera};
+
+/// The same walk through [`SimulatedRobot`]: 50 Hz control periods and the camera rendering
+/// the seed's course at 15 Hz (176 × 143, all nuisances on), frames copied out as the control
+/// loop would.
+fn real_time_factor_with_camera(dt: f64, sim_seconds: f64) -> f64 {
+    let robot = Robot::seed();
+    let script = TripodScript::default();
+    let params = SimParams {
+        dt_s: dt,
+        ..SimParams::default()
+    };
+    let (cam, _) = seed_camera().expect("camera fit");
+    let course = Course::seed();
+    // On edge A's tape near the start, heading along it.
+    let start = BodyPose::new(Vector3::new(0.3, 0.0, robot.standing_height), 0.0, 0.0, 0.0);
+    let control_dt = 0.02;
+    let targets: Vec<_> = (0..(sim_seconds / control_dt).ceil() as usize)
+        .map(|k| {
+            script
+                .joints(&robot, k as f64 * control_dt)
+                .expect("reachable")
+        })
+        .collect();
+    let mut best = f64::INFINITY;
+    for _ in 0..5 {
+        let q0 = robot.standing_angles().expect("standing");
+        let model = ThesisModel::new(robot.clone(), params, start, q0).expect("valid");
+        let renderer = Renderer::new(cam.scaled(0.5, 176, 143), RenderOptions::realistic());
+        let mut sim = SimulatedRobot::new(model, course.clone(), renderer);
+        let mut frame = ImageFrame::default();
+        let begin = Instant::now();
+        for q in &targets {
+            sim.command(q).expect("stable");
+            black_box(sim.latest_frame(&mut frame).expect("frame"));
+        }
+        best = best.min(begin.elapsed().as_secs_f64());
+    }
+    targets.len() as f64 * control_dt / best
+}
 
 fn real_time_factor(dt: f64, sim_seconds: f64) -> f64 {
     let robot = Robot::seed();
@@ -51,6 +92,13 @@ fn main() {
             "thesis model, tripod walk, dt = {:.1} ms: real-time factor {rtf:.0}× ({:.2} µs per step)",
             dt * 1e3,
             dt / rtf * 1e6
+        );
+    }
+    for dt in [0.0005, 0.002] {
+        let rtf = real_time_factor_with_camera(dt, seconds);
+        println!(
+            "thesis model + camera at 15 Hz, dt = {:.1} ms: real-time factor {rtf:.0}×",
+            dt * 1e3
         );
     }
 }

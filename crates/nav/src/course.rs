@@ -182,14 +182,37 @@ impl Segment {
                 sweep,
             } => {
                 let d = p - center;
+                let radial = (d.norm() - radius).abs();
                 let ang = d.y.atan2(d.x);
                 // Angle from the start in the sweep's direction, in [0, 2π).
                 let rel = ((ang - start) * sweep.signum()).rem_euclid(2.0 * PI);
                 if rel <= sweep.abs() {
-                    (d.norm() - radius).abs()
+                    radial
                 } else {
                     (p - self.start()).norm().min((p - self.end()).norm())
                 }
+            }
+        }
+    }
+
+    /// Whether `p` is within `half_width` of the centre line (faster than
+    /// [`Segment::distance_to`] for points far from an arc).
+    pub fn within(&self, p: &Vector2<f64>, half_width: f64) -> bool {
+        match *self {
+            Segment::Line { a, b } => {
+                let ab = b - a;
+                let l2 = ab.norm_squared();
+                let t = if l2 > 0.0 {
+                    ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                (p - (a + ab * t)).norm_squared() <= half_width * half_width
+            }
+            Segment::Arc { center, radius, .. } => {
+                let r2 = (p - center).norm_squared();
+                let (inner, outer) = ((radius - half_width).max(0.0), radius + half_width);
+                r2 >= inner * inner && r2 <= outer * outer && self.distance_to(p) <= half_width
             }
         }
     }

@@ -84,6 +84,8 @@ struct Scuff {
 }
 
 const MAX_SCUFFS: usize = 256;
+/// Longer than a frame's 3 × 176 × 143 samples, so a frame never reuses one.
+const NOISE_TABLE_LEN: usize = 1 << 17;
 const SCUFF_CELL_M: f64 = 0.1;
 
 /// Renders camera frames of a course; keeps its scratch buffers between frames.
@@ -93,13 +95,28 @@ pub struct Renderer {
     pub options: RenderOptions,
     /// Ray direction per pixel, camera frame.
     rays: Vec<Vector3<f64>>,
-    segments: Vec<Segment>,
+    /// Brightness factor per pixel (vignetting).
+    shading: Vec<f64>,
+    /// Standard-normal samples; a frame reads them from a frame-dependent offset and stride.
+    noise_table: Vec<f32>,
+    /// Tape segments in the frame's footprint, with their bounds padded by half the width.
+    segments: Vec<(Segment, Vector2<f64>, Vector2<f64>)>,
     regions: Vec<usize>,
     scuffs: Vec<Scuff>,
+    /// Scuff lookup over the footprint: per 0.1 m cell, the scuffs that reach into it.
+    scuff_cells: Vec<(u8, [u16; 4])>,
+    scuff_origin: (i64, i64),
+    scuff_dims: (i64, i64),
 }
 
 fn mix(c: [u8; 3], f: f64) -> [f64; 3] {
     [c[0] as f64 * f, c[1] as f64 * f, c[2] as f64 * f]
+}
+
+/// `x.floor() as i64` without the libm call (the default x86-64 target has no `roundsd`).
+fn fast_floor(x: f64) -> i64 {
+    let t = x as i64;
+    if (t as f64) > x { t - 1 } else { t }
 }
 
 fn hash2(x: i64, y: i64, seed: u64) -> u64 {
@@ -118,13 +135,31 @@ impl Renderer {
             .flat_map(|v| (0..camera.width).map(move |u| (u, v)))
             .map(|(u, v)| camera.ray_camera(u as f64, v as f64))
             .collect();
+        let (ccx, ccy) = (camera.width as f64 / 2.0, camera.height as f64 / 2.0);
+        let corner2 = ccx * ccx + ccy * ccy;
+        let shading = (0..camera.height)
+            .flat_map(|v| (0..camera.width).map(move |u| (u, v)))
+            .map(|(u, v)| {
+                let (dx, dy) = (u as f64 - ccx, v as f64 - ccy);
+                1.0 - options.vignetting * (dx * dx + dy * dy) / corner2
+            })
+            .collect();
+        let mut rng = Pcg64Mcg::seed_from_u64(hash2(-7, -7, options.seed));
+        let noise_table = (0..NOISE_TABLE_LEN)
+            .map(|_| rng.sample::<f64, _>(StandardNormal) as f32)
+            .collect();
         Self {
             camera,
             options,
             rays,
+            shading,
+            noise_table,
             segments: Vec::new(),
             regions: Vec::new(),
             scuffs: Vec::with_capacity(MAX_SCUFFS),
+            scuff_cells: Vec::new(),
+            scuff_origin: (0, 0),
+            scuff_dims: (0, 0),
         }
     }
 
@@ -145,6 +180,7 @@ impl Renderer {
         let origin = world_cam.translation.vector;
         let rot = *world_cam.rotation.matrix();
         let o = &self.options;
+        let range2 = o.max_range_m * o.max_range_m;
         let hit = |d: &Vector3<f64>| -> Option<Vector2<f64>> {
             let dw = rot * d;
             if dw.z >= -1e-12 {
@@ -152,7 +188,7 @@ impl Renderer {
             }
             let t = (floor_z - origin.z) / dw.z;
             let p = origin + dw * t;
-            ((p - origin).norm() <= o.max_range_m).then(|| p.xy())
+            ((p - origin).norm_squared() <= range2).then(|| p.xy())
         };
 
         // Floor footprint: the hits of the frame's border rays, or the range circle.
@@ -185,11 +221,17 @@ impl Renderer {
             a.x <= hi.x && a.y <= hi.y && b.x >= lo.x && b.y >= lo.y
         };
         self.segments.clear();
+        let half_tape = course.tape_width / 2.0;
+        let halfv = Vector2::repeat(half_tape);
         self.segments.extend(
             course
                 .tape_segments()
                 .map(|(_, s)| *s)
-                .filter(|s| overlaps(s.bounds())),
+                .filter(|s| overlaps(s.bounds()))
+                .map(|s| {
+                    let (a, b) = s.bounds();
+                    (s, a - halfv, b + halfv)
+                }),
         );
         self.regions.clear();
         self.regions.extend(
@@ -201,6 +243,8 @@ impl Renderer {
                 .map(|(i, _)| i),
         );
         self.scuffs.clear();
+        self.scuff_cells.clear();
+        self.scuff_dims = (0, 0);
         if o.scuffs_per_m2 > 0.0 {
             let per_cell = o.scuffs_per_m2 * SCUFF_CELL_M * SCUFF_CELL_M;
             let (x0, x1) = (
@@ -235,10 +279,38 @@ impl Renderer {
                     });
                 }
             }
+            // A scuff is shorter than a cell, so it reaches at most the four cells its box
+            // touches; each cell lists the scuffs reaching into it.
+            self.scuff_origin = (x0, y0);
+            self.scuff_dims = (x1 - x0, y1 - y0);
+            self.scuff_cells.resize(
+                (self.scuff_dims.0 * self.scuff_dims.1) as usize,
+                (0, [0; 4]),
+            );
+            for (k, sc) in self.scuffs.iter().enumerate() {
+                let lo = sc.a.inf(&sc.b) - Vector2::repeat(sc.half_width);
+                let hi = sc.a.sup(&sc.b) + Vector2::repeat(sc.half_width);
+                let cx0 = ((lo.x / SCUFF_CELL_M).floor() as i64).max(x0);
+                let cx1 = ((hi.x / SCUFF_CELL_M).floor() as i64).min(x1 - 1);
+                let cy0 = ((lo.y / SCUFF_CELL_M).floor() as i64).max(y0);
+                let cy1 = ((hi.y / SCUFF_CELL_M).floor() as i64).min(y1 - 1);
+                for cx in cx0..=cx1 {
+                    for cy in cy0..=cy1 {
+                        let cell = &mut self.scuff_cells
+                            [((cy - y0) * self.scuff_dims.0 + (cx - x0)) as usize];
+                        if (cell.0 as usize) < cell.1.len() {
+                            cell.1[cell.0 as usize] = k as u16;
+                            cell.0 += 1;
+                        }
+                    }
+                }
+            }
         }
 
-        let half_tape = course.tape_width / 2.0;
-        let mut noise = Pcg64Mcg::seed_from_u64(hash2(frame_index as i64, -1, o.seed));
+        let h64 = hash2(frame_index as i64, -1, o.seed);
+        let mask = NOISE_TABLE_LEN - 1;
+        // Each frame reads the table sequentially (cache-friendly) from its own offset.
+        let noise_at = (h64 as usize) & mask;
         let (hcx, hcy) = (
             o.highlight_center[0] * w as f64,
             o.highlight_center[1] * h as f64,
@@ -247,72 +319,156 @@ impl Renderer {
             o.highlight_radius[0] * w as f64,
             o.highlight_radius[1] * h as f64,
         );
-        let (ccx, ccy) = (w as f64 / 2.0, h as f64 / 2.0);
-        let corner2 = ccx * ccx + ccy * ccy;
-        for v in 0..h {
-            for u in 0..w {
-                let idx = (v * w + u) as usize;
-                let mut rgb = match hit(&self.rays[idx]) {
-                    None => mix(o.background_rgb, 1.0),
-                    Some(p) => {
-                        let on_tape = self.segments.iter().any(|s| s.distance_to(&p) <= half_tape);
-                        if on_tape {
-                            let mut c = mix(o.tape_rgb, 1.0);
-                            if o.highlight_level > 0 && hrx > 0.0 && hry > 0.0 {
-                                let (dx, dy) = ((u as f64 - hcx) / hrx, (v as f64 - hcy) / hry);
-                                let r2 = dx * dx + dy * dy;
-                                if r2 < 1.0 {
-                                    let k = (1.0 - r2) * (1.0 - r2);
-                                    for ch in &mut c {
-                                        *ch += (o.highlight_level as f64 - *ch).max(0.0) * k;
+        // Along a row the world ray is affine in u: step it instead of rotating every ray.
+        let du = rot * Vector3::new(1.0 / cam.focal_px, 0.0, 0.0);
+        let height = floor_z - origin.z;
+        let floor_at = |dw: &Vector3<f64>| -> Option<Vector2<f64>> {
+            if dw.z < -1e-12 {
+                let off = dw * (height / dw.z);
+                (off.norm_squared() <= range2).then(|| (origin + off).xy())
+            } else {
+                None
+            }
+        };
+        let material_at = |p: &Vector2<f64>| -> Material {
+            self.regions
+                .iter()
+                .rev()
+                .map(|&i| &course.floor[i])
+                .find(|r| r.contains(p))
+                .map_or(Material::White, |r| r.material)
+        };
+        let colour = |m: Material| match m {
+            Material::White => o.white_rgb,
+            Material::Grey => o.grey_rgb,
+            Material::Brown => o.brown_rgb,
+        };
+        // Blocks of pixels whose four corner rays see one material, with no region corner, tape
+        // or scuff near them, are plain floor: a straight region boundary that crossed the
+        // block would put its corners on different sides. Only the other blocks are shaded pixel
+        // by pixel.
+        const BLOCK: u32 = 8;
+        for bv in (0..h).step_by(BLOCK as usize) {
+            for bu in (0..w).step_by(BLOCK as usize) {
+                let (u1, v1) = ((bu + BLOCK).min(w), (bv + BLOCK).min(h));
+                let corners = [(bu, bv), (u1 - 1, bv), (bu, v1 - 1), (u1 - 1, v1 - 1)]
+                    .map(|(u, v)| floor_at(&(rot * self.rays[(v * w + u) as usize])));
+                let plain = if corners.iter().all(Option::is_some) {
+                    let pts = corners.map(|c| c.unwrap_or_default());
+                    let blo = pts
+                        .iter()
+                        .fold(Vector2::repeat(f64::INFINITY), |a, p| a.inf(p));
+                    let bhi = pts
+                        .iter()
+                        .fold(Vector2::repeat(f64::NEG_INFINITY), |a, p| a.sup(p));
+                    let inside = |p: &Vector2<f64>| {
+                        p.x >= blo.x && p.y >= blo.y && p.x <= bhi.x && p.y <= bhi.y
+                    };
+                    let centre = (pts[0] + pts[1] + pts[2] + pts[3]) / 4.0;
+                    let radius = pts.iter().map(|p| (p - centre).norm()).fold(0.0, f64::max);
+                    let m = material_at(&pts[0]);
+                    let uniform = pts[1..].iter().all(|p| material_at(p) == m)
+                        && !self
+                            .regions
+                            .iter()
+                            .any(|&i| course.floor[i].polygon.iter().any(inside))
+                        && !self.segments.iter().any(|(seg, lo, hi)| {
+                            lo.x <= bhi.x
+                                && lo.y <= bhi.y
+                                && hi.x >= blo.x
+                                && hi.y >= blo.y
+                                && seg.distance_to(&centre) <= radius + half_tape
+                        })
+                        && !self.scuffs.iter().any(|sc| {
+                            let r = Vector2::repeat(sc.half_width);
+                            let (slo, shi) = (sc.a.inf(&sc.b) - r, sc.a.sup(&sc.b) + r);
+                            slo.x <= bhi.x && slo.y <= bhi.y && shi.x >= blo.x && shi.y >= blo.y
+                        });
+                    uniform.then_some(m)
+                } else {
+                    None
+                };
+                for v in bv..v1 {
+                    let mut dw = rot * self.rays[(v * w + bu) as usize];
+                    for u in bu..u1 {
+                        let idx = (v * w + u) as usize;
+                        let mut rgb = match plain {
+                            Some(m) => mix(colour(m), 1.0),
+                            None => match floor_at(&dw) {
+                                None => mix(o.background_rgb, 1.0),
+                                Some(p) => {
+                                    let on_tape = self.segments.iter().any(|(s, lo, hi)| {
+                                        p.x >= lo.x
+                                            && p.y >= lo.y
+                                            && p.x <= hi.x
+                                            && p.y <= hi.y
+                                            && s.within(&p, half_tape)
+                                    });
+                                    if on_tape {
+                                        let mut c = mix(o.tape_rgb, 1.0);
+                                        if o.highlight_level > 0 && hrx > 0.0 && hry > 0.0 {
+                                            let dx = (u as f64 - hcx) / hrx;
+                                            let dy = (v as f64 - hcy) / hry;
+                                            let r2 = dx * dx + dy * dy;
+                                            if r2 < 1.0 {
+                                                let k = (1.0 - r2) * (1.0 - r2);
+                                                for ch in &mut c {
+                                                    *ch += (o.highlight_level as f64 - *ch)
+                                                        .max(0.0)
+                                                        * k;
+                                                }
+                                            }
+                                        }
+                                        c
+                                    } else {
+                                        mix(colour(material_at(&p)), self.scuff_shade(&p))
                                     }
                                 }
+                            },
+                        };
+                        dw += du;
+                        if o.vignetting > 0.0 {
+                            let f = self.shading[idx];
+                            for ch in &mut rgb {
+                                *ch *= f;
                             }
-                            c
-                        } else {
-                            let material = self
-                                .regions
-                                .iter()
-                                .rev()
-                                .map(|&i| &course.floor[i])
-                                .find(|r| r.contains(&p))
-                                .map_or(Material::White, |r| r.material);
-                            let base = match material {
-                                Material::White => o.white_rgb,
-                                Material::Grey => o.grey_rgb,
-                                Material::Brown => o.brown_rgb,
-                            };
-                            let mut f = 1.0;
-                            for s in &self.scuffs {
-                                let seg = Segment::Line { a: s.a, b: s.b };
-                                if seg.distance_to(&p) <= s.half_width {
-                                    f = 1.0 - s.darkness;
-                                    break;
-                                }
+                        }
+                        if o.noise_std > 0.0 {
+                            for (k, ch) in rgb.iter_mut().enumerate() {
+                                let n = self.noise_table[(noise_at + 3 * idx + k) & mask];
+                                *ch += n as f64 * o.noise_std;
                             }
-                            mix(base, f)
+                        }
+                        let px = &mut out.rgb[3 * idx..3 * idx + 3];
+                        for (dst, src) in px.iter_mut().zip(rgb) {
+                            // Saturating cast after +0.5: round half up, clamp to 0–255.
+                            *dst = (src + 0.5) as u8;
                         }
                     }
-                };
-                if o.vignetting > 0.0 {
-                    let (dx, dy) = (u as f64 - ccx, v as f64 - ccy);
-                    let f = 1.0 - o.vignetting * (dx * dx + dy * dy) / corner2;
-                    for ch in &mut rgb {
-                        *ch *= f;
-                    }
-                }
-                if o.noise_std > 0.0 {
-                    for ch in &mut rgb {
-                        let n: f64 = noise.sample(StandardNormal);
-                        *ch += n * o.noise_std;
-                    }
-                }
-                let px = &mut out.rgb[3 * idx..3 * idx + 3];
-                for (dst, src) in px.iter_mut().zip(rgb) {
-                    *dst = src.round().clamp(0.0, 255.0) as u8;
                 }
             }
         }
+    }
+
+    /// Brightness factor of the floor at `p` from the scuffs in its cell.
+    fn scuff_shade(&self, p: &Vector2<f64>) -> f64 {
+        let (dx, dy) = self.scuff_dims;
+        if dx == 0 {
+            return 1.0;
+        }
+        let cx = fast_floor(p.x / SCUFF_CELL_M) - self.scuff_origin.0;
+        let cy = fast_floor(p.y / SCUFF_CELL_M) - self.scuff_origin.1;
+        if cx < 0 || cy < 0 || cx >= dx || cy >= dy {
+            return 1.0;
+        }
+        let (n, list) = &self.scuff_cells[(cy * dx + cx) as usize];
+        for &k in &list[..*n as usize] {
+            let s = &self.scuffs[k as usize];
+            if (Segment::Line { a: s.a, b: s.b }).distance_to(p) <= s.half_width {
+                return 1.0 - s.darkness;
+            }
+        }
+        1.0
     }
 
     /// Where a world floor point appears in the frame, px (for tests and overlays).
