@@ -12,42 +12,9 @@ use hexapod_kinematics::nalgebra::{
     DMatrix, DVector, Point3, Rotation3, Translation3, Vector2, Vector3,
 };
 
-/// One calibration pair: a floor point (x, y in the body frame, m) and where the calibration
-/// image (352 × 288) shows it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FloorPair {
-    pub image_px: [f64; 2],
-    pub floor_m: [f64; 2],
-}
-
-const fn pair(u: f64, v: f64, x_cm: f64, y_cm: f64) -> FloorPair {
-    FloorPair {
-        image_px: [u, v],
-        floor_m: [x_cm / 100.0, y_cm / 100.0],
-    }
-}
-
-/// Table D.1: the dot map's 13 imaged points (point 12 was not imaged), floor at z = −0.15 m.
-pub const SEED_FLOOR_PAIRS: [FloorPair; 13] = [
-    pair(179.0, 102.0, 31.3, 0.0),
-    pair(286.0, 137.0, 25.5, -8.4),
-    pair(77.0, 72.0, 37.4, 10.7),
-    pair(114.0, 102.0, 31.3, 5.8),
-    pair(273.0, 67.0, 37.4, -9.5),
-    pair(180.0, 63.0, 40.2, 0.0),
-    pair(181.0, 35.0, 47.8, 0.0),
-    pair(79.0, 149.0, 23.6, 7.0),
-    pair(270.0, 197.0, 18.6, -5.9),
-    pair(70.0, 52.0, 44.7, 13.4),
-    pair(0.0, 189.0, 18.8, 12.6),
-    pair(175.0, 159.0, 22.2, 0.0),
-    pair(267.0, 44.0, 44.7, -10.4),
-];
-
-/// Height of the calibration floor in the body frame, m (A = [0 0 −10.82 −162.3] → −15 cm).
-pub const SEED_FLOOR_Z_M: f64 = -0.15;
-/// The calibration image size, px (CMUcam3 full resolution).
-pub const SEED_CALIBRATION_SIZE: (u32, u32) = (352, 288);
+pub use hexapod_vision::calib::{
+    FloorPair, SEED_CALIBRATION_SIZE, SEED_FLOOR_PAIRS, SEED_FLOOR_Z_M,
+};
 
 /// A pinhole camera on the body. Camera axes: x right, y down, z along the optical axis.
 #[derive(Debug, Clone, Copy, PartialEq)]
