@@ -89,6 +89,23 @@ impl PinholeCamera {
         (t > 0.0).then(|| o + d * t)
     }
 
+    /// The camera's 3 × 4 projection matrix (body frame, m → px), P̃₃₄ = 1: what a calibration
+    /// of this camera would give, for the vision crate's floor projection.
+    pub fn projection(&self) -> hexapod_vision::ProjectionMatrix {
+        let k = hexapod_kinematics::nalgebra::Matrix3::new(
+            self.focal_px,
+            0.0,
+            self.cx,
+            0.0,
+            self.focal_px,
+            self.cy,
+            0.0,
+            0.0,
+            1.0,
+        );
+        hexapod_vision::ProjectionMatrix::from_camera(&k, &self.mount.inverse().to_homogeneous())
+    }
+
     /// The same camera delivering frames of another size: the sensor is binned by `scale`
     /// (0.5 for the seed's 176 × 143 frames from the 352 × 288 sensor, the last row cropped),
     /// so the intrinsics scale and the pixels stay square.

@@ -176,6 +176,9 @@ impl Renderer {
         let cam = &self.camera;
         let (w, h) = (cam.width, cam.height);
         out.resize(w, h);
+        if w == 0 || h == 0 {
+            return;
+        }
         let world_cam = pose.transform() * cam.mount;
         let origin = world_cam.translation.vector;
         let rot = *world_cam.rotation.matrix();
@@ -197,10 +200,12 @@ impl Renderer {
             Vector2::repeat(f64::NEG_INFINITY),
         );
         let mut any_miss = false;
-        let border = (0..w)
+        // Every fourth pixel along each side, and the last one (the corners).
+        let along = |n: u32| (0..n).step_by(4).chain(std::iter::once(n - 1));
+        let border = along(w)
             .flat_map(|u| [(u, 0), (u, h - 1)])
-            .chain((0..h).flat_map(|v| [(0, v), (w - 1, v)]));
-        for (u, v) in border.step_by(4) {
+            .chain(along(h).flat_map(|v| [(0, v), (w - 1, v)]));
+        for (u, v) in border {
             match hit(&self.rays[(v * w + u) as usize]) {
                 Some(p) => {
                     lo = lo.inf(&p);

@@ -154,3 +154,38 @@ impl TripodScript {
         robot.ik_body(&self.feet(robot, t))
     }
 }
+
+/// Body poses standing on the course's tapes, heading along them: `per_edge` poses spread
+/// along each taped edge (away from its ends), alternately offset sideways by ±`offset` m and
+/// turned by ±`yaw` rad, so the camera sees the tape ahead at varied angles. Deterministic.
+pub fn poses_on_tape(
+    course: &hexapod_nav::Course,
+    height: f64,
+    per_edge: usize,
+    offset: f64,
+    yaw: f64,
+) -> Vec<hexapod_kinematics::BodyPose> {
+    let mut out = Vec::new();
+    for edge in &course.edges {
+        let Some(tape) = &edge.tape else { continue };
+        let len = tape.length();
+        for k in 0..per_edge {
+            let s = len * (k as f64 + 0.5) / per_edge as f64;
+            let (p, q) = (tape.point_at(s), tape.point_at((s + 0.01).min(len)));
+            let d = q - p;
+            if d.norm() < 1e-6 {
+                continue;
+            }
+            let heading = d.y.atan2(d.x);
+            let sign = if (out.len() % 2) == 0 { 1.0 } else { -1.0 };
+            let side = nalgebra::Vector2::new(-d.y, d.x).normalize() * offset * sign;
+            out.push(hexapod_kinematics::BodyPose::new(
+                Vector3::new(p.x + side.x, p.y + side.y, height),
+                heading - yaw * sign,
+                0.0,
+                0.0,
+            ));
+        }
+    }
+    out
+}

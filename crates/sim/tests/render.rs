@@ -190,3 +190,58 @@ fn simulated_robot_delivers_frames_at_the_camera_rate() {
         "no new frame without a new period"
     );
 }
+
+/// Every pixel, anywhere in the frame, is tape exactly where its ray meets the floor on the
+/// tape: checked against the camera's own back-projection for poses all over the seed course
+/// (a footprint that missed part of the view once left the near rows without tape).
+#[test]
+fn every_pixel_is_tape_exactly_where_its_floor_point_is() {
+    let course = Course::seed();
+    let (cam, _) = seed_camera().unwrap();
+    let cam = cam.scaled(0.5, 176, 143);
+    let mut r = Renderer::new(cam, RenderOptions::default());
+    let poses = hexapod_sim::scenarios::poses_on_tape(&course, 0.15, 2, 0.03, 0.2);
+    let half = course.tape_width / 2.0;
+    let mut frame = ImageFrame::default();
+    let (mut tape_px, mut checked) = (0, 0);
+    for (i, pose) in poses.iter().enumerate() {
+        r.render(&course, pose, 0.0, i as u64, &mut frame);
+        let here = Vector2::new(pose.position.x, pose.position.y);
+        let near: Vec<&Segment> = course
+            .tape_segments()
+            .map(|(_, s)| s)
+            .filter(|s| s.distance_to(&here) < 1.0)
+            .collect();
+        for v in 0..cam.height {
+            for u in 0..cam.width {
+                let Some(b) = cam.floor_point(u as f64, v as f64, -pose.position.z) else {
+                    continue;
+                };
+                let w = pose.transform() * hexapod_kinematics::nalgebra::Point3::from(b);
+                let d = near
+                    .iter()
+                    .map(|s| s.distance_to(&Vector2::new(w.x, w.y)))
+                    .fold(f64::INFINITY, f64::min);
+                let red = frame.pixel(u, v)[0];
+                // Leave a 1 mm band at the tape's edge, where the pixel centre decides.
+                if d < half - 0.001 {
+                    assert!(
+                        red < 60,
+                        "pose {i} pixel ({u}, {v}) {d:.4} m from the tape: red {red}"
+                    );
+                    tape_px += 1;
+                } else if d > half + 0.001 {
+                    assert!(
+                        red > 60,
+                        "pose {i} pixel ({u}, {v}) off the tape: red {red}"
+                    );
+                }
+                checked += 1;
+            }
+        }
+    }
+    assert!(
+        tape_px > 10_000 && checked > 500_000,
+        "{tape_px} tape px of {checked}"
+    );
+}

@@ -202,13 +202,10 @@ impl ProjectionMatrix {
         Ok(Self(m))
     }
 
-    /// A physical camera `K [R | t]` (world → camera), normalized to P̃₃₄ = 1.
-    pub fn from_camera(k: &Matrix3<f64>, world_to_camera: &nalgebra::Isometry3<f64>) -> Self {
-        let r = world_to_camera.rotation.to_rotation_matrix();
-        let t = world_to_camera.translation.vector;
-        let mut rt = Matrix3x4::zeros();
-        rt.fixed_view_mut::<3, 3>(0, 0).copy_from(r.matrix());
-        rt.set_column(3, &t);
+    /// A physical camera `K [R | t]` with `world_to_camera` the homogeneous 4 × 4 transform
+    /// (e.g. `isometry.to_homogeneous()`), normalized to P̃₃₄ = 1.
+    pub fn from_camera(k: &Matrix3<f64>, world_to_camera: &nalgebra::Matrix4<f64>) -> Self {
+        let rt: Matrix3x4<f64> = world_to_camera.fixed_view::<3, 4>(0, 0).into_owned();
         Self(k * rt).normalized()
     }
 

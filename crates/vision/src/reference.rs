@@ -46,7 +46,7 @@ impl Default for ReferenceParams {
             min_cluster_px: 5.0,
             side_sample_px: 5.0,
             side_contrast: 40,
-            max_dark_ratio: 0.5,
+            max_dark_ratio: 0.56,
             junction_px: 5.0,
             min_chain_span_px: 20.0,
             border_px: 5.0,
@@ -127,6 +127,8 @@ pub struct Chain {
 pub struct ChainEnd {
     pub at: Vector2<f64>,
     pub outward: Vector2<f64>,
+    /// Its segment's gradient direction (towards the light side).
+    pub direction: Direction,
 }
 
 /// Results and scratch of reference generation, reused frame to frame.
@@ -149,8 +151,9 @@ pub struct Reference {
     pub chain_ends: Vec<ChainEnd>,
     /// Goal points, px of the processed frame: where the line leaves the image.
     pub goals: Vec<Vector2<f64>>,
-    /// The border points paired into goals, with their chain.
-    pub border_ends: Vec<(Vector2<f64>, usize)>,
+    /// The chain ends on the border that may pair into goals: point, chain, gradient
+    /// direction of their edge.
+    pub border_ends: Vec<(Vector2<f64>, usize, Direction)>,
     stack: Vec<u32>,
     parent: Vec<u32>,
     slot: Vec<u32>,
@@ -471,6 +474,7 @@ impl Reference {
                         self.chain_ends.push(ChainEnd {
                             at,
                             outward: if norm > 0.0 { d / norm } else { d },
+                            direction: self.segments[m].direction,
                         });
                     }
                     for &m2 in &self.chain_members[members.start + k..members.end] {
@@ -490,8 +494,9 @@ impl Reference {
     }
 
     /// Step 5: the kept chains' free ends within `border` px of the frame's border, moved along
-    /// their edge onto it, are paired by least distance (at most `max_pair` px apart); each
-    /// pair's mean is a goal point. Free ends inside the frame (a dead end, a gap) are not goals.
+    /// their edge onto it, are paired by least distance (at most `max_pair` px apart, and with
+    /// their dark sides facing each other, so the pair brackets tape, not floor); each pair's
+    /// mean is a goal point. Free ends inside the frame (a dead end, a gap) are not goals.
     pub fn goals(&mut self, w: usize, h: usize, border: f64, max_pair: f64) {
         self.goals.clear();
         self.border_ends.clear();
@@ -502,17 +507,25 @@ impl Reference {
             }
             for e in &self.chain_ends[c.ends.clone()] {
                 if let Some(q) = onto_border(e, wf, hf, border) {
-                    self.border_ends.push((q, ci));
+                    self.border_ends.push((q, ci, e.direction));
                 }
             }
         }
         self.pairs.clear();
         let max2 = max_pair * max_pair;
+        let light = |d: Direction| {
+            let (x, y) = step(d);
+            Vector2::new(x as f64, y as f64)
+        };
         for i in 0..self.border_ends.len() {
+            let (pi, _, di) = self.border_ends[i];
             for j in i + 1..self.border_ends.len() {
-                let d2 = (self.border_ends[i].0 - self.border_ends[j].0).norm_squared();
-                if d2 <= max2 {
-                    self.pairs.push((d2, i as u32, j as u32));
+                let (pj, _, dj) = self.border_ends[j];
+                let d = pj - pi;
+                // The two edges of one tape face each other with their dark sides: the other
+                // end lies against each edge's gradient. (A light gap between two tapes fails.)
+                if d.norm_squared() <= max2 && d.dot(&light(di)) < 0.0 && d.dot(&light(dj)) > 0.0 {
+                    self.pairs.push((d.norm_squared(), i as u32, j as u32));
                 }
             }
         }

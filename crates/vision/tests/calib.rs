@@ -172,7 +172,7 @@ fn full_dlt_recovers_a_known_camera() {
         }
     }
     let p = ProjectionMatrix::dlt(&pairs).unwrap();
-    let truth = ProjectionMatrix::from_camera(&k, &cam);
+    let truth = ProjectionMatrix::from_camera(&k, &cam.to_homogeneous());
     let rel = (p.0 - truth.0).norm() / truth.0.norm();
     assert!(rel < 1e-9, "matrix relative error {rel}");
     // And it projects new points like the camera.
@@ -183,7 +183,7 @@ fn full_dlt_recovers_a_known_camera() {
 #[test]
 fn back_projection_follows_roll_and_pitch() {
     let (k, cam_from_body) = synthetic_camera();
-    let p = ProjectionMatrix::from_camera(&k, &cam_from_body);
+    let p = ProjectionMatrix::from_camera(&k, &cam_from_body.to_homogeneous());
     let height = 0.13;
     for (roll, pitch) in [(0.0, 0.0), (0.05, -0.03), (-0.08, 0.1), (0.02, 0.15)] {
         // Body pose in the world (z up, floor z = 0); a floor point ahead of the robot.
@@ -215,7 +215,7 @@ fn back_projection_follows_roll_and_pitch() {
 #[test]
 fn image_scale_moves_pixel_centres() {
     let (k, cam) = synthetic_camera();
-    let p = ProjectionMatrix::from_camera(&k, &cam);
+    let p = ProjectionMatrix::from_camera(&k, &cam.to_homogeneous());
     let half = p.for_image_scale(0.5);
     let q = Vector3::new(0.3, 0.05, -0.13);
     let (a, b) = (p.project(&q).unwrap(), half.project(&q).unwrap());
@@ -230,7 +230,7 @@ fn image_scale_moves_pixel_centres() {
 #[test]
 fn a_ray_parallel_to_the_floor_has_no_floor_point() {
     let (k, cam) = synthetic_camera();
-    let p = ProjectionMatrix::from_camera(&k, &cam);
+    let p = ProjectionMatrix::from_camera(&k, &cam.to_homogeneous());
     // The horizon: project a far point at camera height, straight ahead.
     let horizon = p.project(&Vector3::new(1e9, 0.0, 0.1)).unwrap();
     let plane = floor_plane(0.13, 0.0, 0.0);
