@@ -93,23 +93,41 @@ pub type Direction = u8;
 ///
 /// The tests are exact in integers: tan 22.5° = √2 − 1 and tan 67.5° = √2 + 1 are irrational, so
 /// `ay ≤ (√2 − 1) ax` ⇔ `(ay + ax)² ≤ 2 ax²` and `ay ≥ (√2 + 1) ax` ⇔ `ay ≥ ax ∧ (ay − ax)² ≥ 2 ax²`
-/// never meet a tie and agree with `atan2` everywhere.
+/// never meet a tie and agree with `atan2` everywhere. The sector then comes from a 16-entry
+/// table on (horizontal, vertical, sign of Gx, sign of Gy): no branches.
 #[inline]
 pub fn direction(gx: i32, gy: i32) -> Direction {
+    const TABLE: [u8; 16] = {
+        let mut t = [0u8; 16];
+        let mut code = 0;
+        while code < 16 {
+            let (horizontal, vertical) = (code & 1 != 0, code & 2 != 0);
+            let (gx_neg, gy_neg) = (code & 4 != 0, code & 8 != 0);
+            t[code] = if horizontal {
+                if gx_neg { 4 } else { 0 }
+            } else if vertical {
+                if gy_neg { 6 } else { 2 }
+            } else {
+                match (gx_neg, gy_neg) {
+                    (false, false) => 1,
+                    (true, false) => 3,
+                    (true, true) => 5,
+                    (false, true) => 7,
+                }
+            };
+            code += 1;
+        }
+        t
+    };
     let (ax, ay) = (gx.unsigned_abs() as u64, gy.unsigned_abs() as u64);
     let two_ax2 = 2 * ax * ax;
-    if (ay + ax) * (ay + ax) <= two_ax2 {
-        if gx >= 0 { 0 } else { 4 }
-    } else if ay >= ax && (ay - ax) * (ay - ax) >= two_ax2 {
-        if gy >= 0 { 2 } else { 6 }
-    } else {
-        match (gx >= 0, gy >= 0) {
-            (true, true) => 1,
-            (false, true) => 3,
-            (false, false) => 5,
-            (true, false) => 7,
-        }
-    }
+    let horizontal = (ay + ax) * (ay + ax) <= two_ax2;
+    let vertical = ay >= ax && (ay - ax) * (ay - ax) >= two_ax2;
+    let code = horizontal as usize
+        | (vertical as usize) << 1
+        | ((gx < 0) as usize) << 2
+        | ((gy < 0) as usize) << 3;
+    TABLE[code]
 }
 
 /// Pixel offset (dx, dy in image rows/columns, rows down) of the neighbour along a direction.
@@ -133,7 +151,7 @@ pub const WEAK: u8 = 1;
 pub const STRONG: u8 = 2;
 
 /// Extract the channel into `out` (w × h), optionally averaging 2 × 2 blocks (an odd last row or
-/// column averages what there is). Returns the output size.
+/// column averages what there is, its samples counted twice). Returns the output size.
 pub fn extract(
     rgb: &[u8],
     width: usize,
@@ -142,43 +160,58 @@ pub fn extract(
     downsample: bool,
     out: &mut Vec<u8>,
 ) -> (usize, usize) {
-    let value = |i: usize| -> u32 {
-        match channel {
-            Channel::Red => rgb[3 * i] as u32,
-            Channel::Luminance => {
-                (77 * rgb[3 * i] as u32 + 150 * rgb[3 * i + 1] as u32 + 29 * rgb[3 * i + 2] as u32)
-                    >> 8
-            }
-        }
-    };
+    match channel {
+        Channel::Red => extract_with(rgb, width, height, downsample, out, |p| p[0] as u32),
+        Channel::Luminance => extract_with(rgb, width, height, downsample, out, |p| {
+            (77 * p[0] as u32 + 150 * p[1] as u32 + 29 * p[2] as u32) >> 8
+        }),
+    }
+}
+
+#[inline(always)]
+fn extract_with(
+    rgb: &[u8],
+    width: usize,
+    height: usize,
+    downsample: bool,
+    out: &mut Vec<u8>,
+    value: impl Fn(&[u8]) -> u32,
+) -> (usize, usize) {
     out.clear();
+    if width == 0 || height == 0 {
+        return (0, 0);
+    }
     if !downsample {
-        out.extend((0..width * height).map(|i| value(i) as u8));
+        out.extend(rgb.chunks_exact(3).map(|p| value(p) as u8));
         return (width, height);
     }
     let (w, h) = (width.div_ceil(2), height.div_ceil(2));
-    out.reserve(w * h);
-    for y in 0..h {
+    out.resize(w * h, 0);
+    let row_bytes = 3 * width;
+    for (y, dst) in out.chunks_exact_mut(w).enumerate() {
         let (y0, y1) = (2 * y, (2 * y + 1).min(height - 1));
-        for x in 0..w {
-            let (x0, x1) = (2 * x, (2 * x + 1).min(width - 1));
-            let mut sum = 0;
-            let mut n = 0;
-            for yy in [y0, y1] {
-                for xx in [x0, x1] {
-                    sum += value(yy * width + xx);
-                    n += 1;
-                }
-            }
-            // Duplicate samples at odd edges weigh twice; it is only the border row.
-            out.push(((sum + n / 2) / n) as u8);
+        let r0 = &rgb[y0 * row_bytes..(y0 + 1) * row_bytes];
+        let r1 = &rgb[y1 * row_bytes..(y1 + 1) * row_bytes];
+        let pairs = width / 2;
+        for ((d, a), b) in dst
+            .iter_mut()
+            .zip(r0.chunks_exact(6))
+            .zip(r1.chunks_exact(6))
+        {
+            let sum = value(&a[..3]) + value(&a[3..]) + value(&b[..3]) + value(&b[3..]);
+            *d = ((sum + 2) / 4) as u8;
+        }
+        if width % 2 == 1 {
+            let (a, b) = (&r0[6 * pairs..], &r1[6 * pairs..]);
+            dst[pairs] = ((2 * value(a) + 2 * value(b) + 2) / 4) as u8;
         }
     }
     (w, h)
 }
 
-/// 5 × 5 Gaussian with replicated borders, rounded to u8 (`(Σ w I + 79) / 159`).
-pub fn gaussian(src: &[u8], w: usize, h: usize, out: &mut Vec<u8>, row: &mut Vec<u32>) {
+/// 5 × 5 Gaussian with replicated borders, rounded to u8 (`(Σ w I + 79) / 159`). `row` is
+/// scratch. Works in u16 (the largest sum, 159 × 255, fits), which vectorizes well.
+pub fn gaussian(src: &[u8], w: usize, h: usize, out: &mut Vec<u8>, row: &mut Vec<u16>) {
     out.clear();
     out.resize(w * h, 0);
     if w == 0 || h == 0 {
@@ -186,137 +219,238 @@ pub fn gaussian(src: &[u8], w: usize, h: usize, out: &mut Vec<u8>, row: &mut Vec
     }
     // Vertical pass per output row: the kernel's rows are symmetric (r0 = r4, r1 = r3), so sum
     // the mirrored source rows first, then apply the three distinct horizontal kernels.
-    let [k0, k1, k2] = [GAUSSIAN_5X5[0], GAUSSIAN_5X5[1], GAUSSIAN_5X5[2]];
+    let pw = w + 4;
     row.clear();
-    row.resize(3 * (w + 4), 0);
-    let clamp_y = |y: isize| y.clamp(0, h as isize - 1) as usize;
-    for y in 0..h {
+    row.resize(3 * pw, 0);
+    let line = |y: isize| {
+        let y = y.clamp(0, h as isize - 1) as usize;
+        &src[y * w..(y + 1) * w]
+    };
+    for (y, dst) in out.chunks_exact_mut(w).enumerate() {
         let yi = y as isize;
-        let rows = [
-            clamp_y(yi - 2),
-            clamp_y(yi - 1),
-            y,
-            clamp_y(yi + 1),
-            clamp_y(yi + 2),
-        ];
-        let (outer, rest) = row.split_at_mut(w + 4);
-        let (inner, centre) = rest.split_at_mut(w + 4);
-        for xp in 0..w + 4 {
-            let x = (xp as isize - 2).clamp(0, w as isize - 1) as usize;
-            let px = |r: usize| src[rows[r] * w + x] as u32;
-            outer[xp] = px(0) + px(4);
-            inner[xp] = px(1) + px(3);
-            centre[xp] = px(2);
+        let (a, b, c, d, e) = (
+            line(yi - 2),
+            line(yi - 1),
+            line(yi),
+            line(yi + 1),
+            line(yi + 2),
+        );
+        let (outer, rest) = row.split_at_mut(pw);
+        let (inner, centre) = rest.split_at_mut(pw);
+        for ((o, a), e) in outer[2..2 + w].iter_mut().zip(a).zip(e) {
+            *o = *a as u16 + *e as u16;
         }
-        let dst = &mut out[y * w..(y + 1) * w];
-        for (x, d) in dst.iter_mut().enumerate() {
-            let h5 = |r: &[u32], k: [u32; 5]| {
-                k[0] * (r[x] + r[x + 4]) + k[1] * (r[x + 1] + r[x + 3]) + k[2] * r[x + 2]
-            };
-            let s = h5(outer, k0) + h5(inner, k1) + h5(centre, k2);
-            *d = ((s + GAUSSIAN_SUM / 2) / GAUSSIAN_SUM) as u8;
+        for ((i, b), d) in inner[2..2 + w].iter_mut().zip(b).zip(d) {
+            *i = *b as u16 + *d as u16;
+        }
+        for (m, v) in centre[2..2 + w].iter_mut().zip(c) {
+            *m = *v as u16;
+        }
+        for r in [&mut *outer, &mut *inner, &mut *centre] {
+            let (first, last) = (r[2], r[w + 1]);
+            r[0] = first;
+            r[1] = first;
+            r[w + 2] = last;
+            r[w + 3] = last;
+        }
+        let (o0, o1, o2, o3, o4) = (
+            &outer[..w],
+            &outer[1..w + 1],
+            &outer[2..w + 2],
+            &outer[3..w + 3],
+            &outer[4..w + 4],
+        );
+        let (i0, i1, i2, i3, i4) = (
+            &inner[..w],
+            &inner[1..w + 1],
+            &inner[2..w + 2],
+            &inner[3..w + 3],
+            &inner[4..w + 4],
+        );
+        let (c0, c1, c2, c3, c4) = (
+            &centre[..w],
+            &centre[1..w + 1],
+            &centre[2..w + 2],
+            &centre[3..w + 3],
+            &centre[4..w + 4],
+        );
+        for x in 0..w {
+            let s = 2 * (o0[x] + o4[x])
+                + 4 * (o1[x] + o3[x])
+                + 5 * o2[x]
+                + 4 * (i0[x] + i4[x])
+                + 9 * (i1[x] + i3[x])
+                + 12 * i2[x]
+                + 5 * (c0[x] + c4[x])
+                + 12 * (c1[x] + c3[x])
+                + 15 * c2[x];
+            dst[x] = ((s + 79) / 159) as u8;
         }
     }
 }
 
-/// Sobel gradients (eqs. 12.2–12.4): magnitude |Gx| + |Gy| and quantized direction; zero on the
-/// one-pixel border. Returns the largest magnitude.
-pub fn sobel(src: &[u8], w: usize, h: usize, mag: &mut Vec<u16>, dir: &mut Vec<u8>) -> u16 {
+/// Sobel gradients (eqs. 12.2–12.4): `gx`, `gy` and the magnitude |Gx| + |Gy|, zero on the
+/// one-pixel border. Returns the largest magnitude. `scratch` holds two rows.
+pub fn sobel(
+    src: &[u8],
+    w: usize,
+    h: usize,
+    gx: &mut Vec<i16>,
+    gy: &mut Vec<i16>,
+    mag: &mut Vec<u16>,
+    scratch: &mut Vec<i16>,
+) -> u16 {
+    for v in [&mut *gx, &mut *gy] {
+        v.clear();
+        v.resize(w * h, 0);
+    }
     mag.clear();
     mag.resize(w * h, 0);
-    dir.clear();
-    dir.resize(w * h, 0);
-    let mut max = 0;
     if w < 3 || h < 3 {
         return 0;
     }
+    scratch.clear();
+    scratch.resize(2 * w, 0);
+    let (sum, diff) = scratch.split_at_mut(w);
+    let mut max = 0;
     for y in 1..h - 1 {
         let (up, mid, down) = (
             &src[(y - 1) * w..y * w],
             &src[y * w..(y + 1) * w],
             &src[(y + 1) * w..(y + 2) * w],
         );
-        for x in 1..w - 1 {
-            let p = |r: &[u8], dx: usize| r[x + dx - 1] as i32;
-            let gx =
-                (p(up, 2) + 2 * p(mid, 2) + p(down, 2)) - (p(up, 0) + 2 * p(mid, 0) + p(down, 0));
-            let gy =
-                (p(up, 0) + 2 * p(up, 1) + p(up, 2)) - (p(down, 0) + 2 * p(down, 1) + p(down, 2));
-            let m = (gx.abs() + gy.abs()) as u16;
-            mag[y * w + x] = m;
-            dir[y * w + x] = direction(gx, gy);
-            max = max.max(m);
+        // Column sums [1 2 1]ᵀ for Gx and differences [1 0 −1]ᵀ for Gy.
+        for ((((s, d), u), m), l) in sum
+            .iter_mut()
+            .zip(diff.iter_mut())
+            .zip(up)
+            .zip(mid)
+            .zip(down)
+        {
+            *s = *u as i16 + 2 * *m as i16 + *l as i16;
+            *d = *u as i16 - *l as i16;
         }
+        let n = w - 2;
+        let row = y * w + 1..y * w + 1 + n;
+        let (gxr, gyr, mr) = (&mut gx[row.clone()], &mut gy[row.clone()], &mut mag[row]);
+        let (s0, s2) = (&sum[..n], &sum[2..]);
+        let (d0, d1, d2) = (&diff[..n], &diff[1..n + 1], &diff[2..]);
+        for x in 0..n {
+            let a = s2[x] - s0[x];
+            let b = d0[x] + 2 * d1[x] + d2[x];
+            gxr[x] = a;
+            gyr[x] = b;
+            mr[x] = (a.unsigned_abs()) + (b.unsigned_abs());
+        }
+        max = max.max(mr.iter().copied().max().unwrap_or(0));
     }
     max
 }
 
-/// Non-maximum suppression and double threshold in one pass (§12.2.4–12.2.5): a pixel is kept
-/// if its magnitude is at least its neighbours' along the gradient (strictly above the one
-/// behind, to keep one pixel of a plateau), then classed strong (≥ high) or weak (≥ low).
+/// Pixel-index offset of the neighbour along each direction in a frame `w` wide.
+fn offsets(w: usize) -> [isize; 8] {
+    let mut o = [0isize; 8];
+    for (d, v) in o.iter_mut().enumerate() {
+        let (dx, dy) = step(d as u8);
+        *v = dx as isize + dy as isize * w as isize;
+    }
+    o
+}
+
+/// Non-maximum suppression and double threshold in one pass (§12.2.4–12.2.5): for each pixel
+/// with a magnitude ≥ `low` the direction is looked up (into `dir`; other pixels keep 0), and
+/// the pixel is kept if its magnitude is at least its neighbours' along the gradient (strictly
+/// above the one behind, to keep one pixel of a plateau), then classed strong (≥ high) or weak.
 ///
 /// The two outermost rows and columns are never edges: Sobel is zero on the one-pixel border,
 /// so every pixel next to it would pass the comparison and the frame's second row would fill
 /// with a run of spurious maxima, and the replicated border of the Gaussian bends edges there.
 /// Reference generation continues the edges onto the border instead.
+#[allow(clippy::too_many_arguments)]
 pub fn suppress(
     mag: &[u16],
-    dir: &[u8],
+    gx: &[i16],
+    gy: &[i16],
     w: usize,
     h: usize,
     low: u16,
     high: u16,
-    out: &mut Vec<u8>,
+    classes: &mut Vec<u8>,
+    dir: &mut Vec<u8>,
 ) {
-    out.clear();
-    out.resize(w * h, NOT_EDGE);
+    classes.clear();
+    classes.resize(w * h, NOT_EDGE);
+    dir.clear();
+    dir.resize(w * h, 0);
     if w < 5 || h < 5 {
         return;
     }
     let low = low.max(1);
+    let off = offsets(w);
     for y in 2..h - 2 {
-        for x in 2..w - 2 {
-            let i = y * w + x;
+        let (start, end) = (y * w + 2, y * w + w - 2);
+        let mut i = start;
+        while i < end {
+            // Most pixels are below `low`: skip them eight at a time.
+            if i + 8 <= end && mag[i..i + 8].iter().all(|&m| m < low) {
+                i += 8;
+                continue;
+            }
             let m = mag[i];
+            i += 1;
             if m < low {
                 continue;
             }
-            let (dx, dy) = step(dir[i]);
-            let ahead = mag[(y as i32 + dy) as usize * w + (x as i32 + dx) as usize];
-            let behind = mag[(y as i32 - dy) as usize * w + (x as i32 - dx) as usize];
+            let i = i - 1;
+            let d = direction(gx[i] as i32, gy[i] as i32);
+            dir[i] = d;
+            let o = off[d as usize];
+            let ahead = mag[(i as isize + o) as usize];
+            let behind = mag[(i as isize - o) as usize];
             if m >= ahead && m > behind {
-                out[i] = if m >= high { STRONG } else { WEAK };
+                classes[i] = if m >= high { STRONG } else { WEAK };
             }
         }
     }
 }
 
 /// Hysteresis (§12.2.6): strong pixels and the weak pixels 8-connected to them become edges
-/// (1); everything else 0. `stack` is scratch.
+/// (1); everything else 0. `stack` is scratch. Classes are zero within two pixels of the
+/// border (see [`suppress`]), so neighbours need no bounds checks.
 pub fn hysteresis(classes: &[u8], w: usize, h: usize, edges: &mut Vec<u8>, stack: &mut Vec<u32>) {
     edges.clear();
     edges.resize(w * h, 0);
     stack.clear();
-    for (i, &c) in classes.iter().enumerate() {
-        if c == STRONG && edges[i] == 0 {
+    if w < 5 || h < 5 {
+        return;
+    }
+    let n8 = neighbours(w);
+    for (block, chunk) in classes.chunks(8).enumerate() {
+        if chunk.iter().fold(0, |a, &c| a | c) & STRONG == 0 {
+            continue;
+        }
+        for (k, &c) in chunk.iter().enumerate() {
+            let i = block * 8 + k;
+            if c != STRONG || edges[i] != 0 {
+                continue;
+            }
             edges[i] = 1;
             stack.push(i as u32);
             while let Some(j) = stack.pop() {
-                let (x, y) = ((j as usize % w) as i32, (j as usize / w) as i32);
-                for dy in -1..=1 {
-                    for dx in -1..=1 {
-                        let (nx, ny) = (x + dx, y + dy);
-                        if nx < 0 || ny < 0 || nx >= w as i32 || ny >= h as i32 {
-                            continue;
-                        }
-                        let k = ny as usize * w + nx as usize;
-                        if edges[k] == 0 && classes[k] != NOT_EDGE {
-                            edges[k] = 1;
-                            stack.push(k as u32);
-                        }
+                for o in n8 {
+                    let k = (j as isize + o) as usize;
+                    if edges[k] == 0 && classes[k] != NOT_EDGE {
+                        edges[k] = 1;
+                        stack.push(k as u32);
                     }
                 }
             }
         }
     }
+}
+
+/// Pixel-index offsets of the 8 neighbours in a frame `w` wide.
+pub fn neighbours(w: usize) -> [isize; 8] {
+    let w = w as isize;
+    [-w - 1, -w, -w + 1, -1, 1, w - 1, w, w + 1]
 }

@@ -108,11 +108,14 @@ pub struct Detector {
     pub config: DetectorConfig,
     intensity: Vec<u8>,
     smooth: Vec<u8>,
+    gx: Vec<i16>,
+    gy: Vec<i16>,
     magnitude: Vec<u16>,
     direction: Vec<u8>,
     classes: Vec<u8>,
     edges: Vec<u8>,
-    row: Vec<u32>,
+    row: Vec<u16>,
+    sobel_rows: Vec<i16>,
     stack: Vec<u32>,
     reference: Reference,
     detection: Detection,
@@ -164,16 +167,26 @@ impl Detector {
             &mut self.intensity,
         );
         canny::gaussian(&self.intensity, w, h, &mut self.smooth, &mut self.row);
-        let max = canny::sobel(&self.smooth, w, h, &mut self.magnitude, &mut self.direction);
+        let max = canny::sobel(
+            &self.smooth,
+            w,
+            h,
+            &mut self.gx,
+            &mut self.gy,
+            &mut self.magnitude,
+            &mut self.sobel_rows,
+        );
         let (low, high) = c.thresholds.levels(max);
         canny::suppress(
             &self.magnitude,
-            &self.direction,
+            &self.gx,
+            &self.gy,
             w,
             h,
             low,
             high,
             &mut self.classes,
+            &mut self.direction,
         );
         canny::hysteresis(&self.classes, w, h, &mut self.edges, &mut self.stack);
         self.reference.run(
@@ -214,6 +227,9 @@ impl Detector {
         }
         cap(&self.intensity)
             + cap(&self.smooth)
+            + cap(&self.gx)
+            + cap(&self.gy)
+            + cap(&self.sobel_rows)
             + cap(&self.magnitude)
             + cap(&self.direction)
             + cap(&self.classes)
@@ -245,7 +261,12 @@ impl Detector {
     pub fn magnitude(&self) -> &[u16] {
         &self.magnitude
     }
-    /// Quantized gradient directions (see [`canny::direction`]).
+    /// Sobel Gx and Gy.
+    pub fn gradients(&self) -> (&[i16], &[i16]) {
+        (&self.gx, &self.gy)
+    }
+    /// Quantized gradient directions (see [`canny::direction`]), looked up where the magnitude
+    /// reaches the low threshold (0 elsewhere).
     pub fn directions(&self) -> &[u8] {
         &self.direction
     }

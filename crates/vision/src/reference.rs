@@ -154,12 +154,25 @@ pub struct Reference {
     /// The chain ends on the border that may pair into goals: point, chain, gradient
     /// direction of their edge.
     pub border_ends: Vec<(Vector2<f64>, usize, Direction)>,
-    stack: Vec<u32>,
+    stack: Vec<[u32; 2]>,
+    member_s: Vec<i32>,
     parent: Vec<u32>,
     slot: Vec<u32>,
     pairs: Vec<(f64, u32, u32)>,
     used: Vec<bool>,
 }
+
+/// (dx, dy) of the neighbours in the order of `canny::neighbours`.
+const N8_XY: [(i32, i32); 8] = [
+    (-1, -1),
+    (0, -1),
+    (1, -1),
+    (-1, 0),
+    (1, 0),
+    (-1, 1),
+    (0, 1),
+    (1, 1),
+];
 
 /// Label of a pixel that is not an edge.
 pub const UNLABELLED: u32 = u32::MAX;
@@ -197,6 +210,7 @@ impl Reference {
             + cap(&self.goals)
             + cap(&self.border_ends)
             + cap(&self.stack)
+            + cap(&self.member_s)
             + cap(&self.parent)
             + cap(&self.slot)
             + cap(&self.pairs)
@@ -235,72 +249,102 @@ impl Reference {
         self.labels.resize(w * h, UNLABELLED);
         self.clusters.clear();
         self.members.clear();
-        for start in 0..w * h {
-            if edges[start] == 0 || self.labels[start] != UNLABELLED {
+        self.member_s.clear();
+        if w < 5 || h < 5 {
+            return;
+        }
+        // Edge pixels lie two or more pixels inside the frame (see `canny::suppress`), so
+        // neighbours need no bounds checks; whole zero words of the map are skipped.
+        let n8 = crate::canny::neighbours(w);
+        let n = w * h;
+        let mut base = 0;
+        while base < n {
+            let end = (base + 8).min(n);
+            let word = &edges[base..end];
+            let chunk_start = base;
+            base = end;
+            if word.iter().fold(0u8, |a, &e| a | e) == 0 {
                 continue;
             }
-            let d = dir[start];
-            let id = self.clusters.len() as u32;
-            let t = {
-                // Along the edge: perpendicular to the gradient (image x right, y down).
-                let (dx, dy) = step(d);
-                Vector2::new(-dy as f64, dx as f64)
-            };
-            let (mut lo, mut hi) = ((f64::INFINITY, 0u32), (f64::NEG_INFINITY, 0u32));
-            let first = self.members.len();
-            self.stack.clear();
-            self.stack.push(start as u32);
-            self.labels[start] = id;
-            while let Some(j) = self.stack.pop() {
-                self.members.push(j);
-                let (x, y) = (j as usize % w, j as usize / w);
-                let s = t.x * x as f64 + t.y * y as f64;
-                // Ties go to the lower index, so the result does not depend on the fill order.
-                if s < lo.0 || (s == lo.0 && j < lo.1) {
-                    lo = (s, j);
+            for start in chunk_start..end {
+                if edges[start] == 0 || self.labels[start] != UNLABELLED {
+                    continue;
                 }
-                if s > hi.0 || (s == hi.0 && j < hi.1) {
-                    hi = (s, j);
-                }
-                let (x0, x1) = (x.saturating_sub(1), (x + 1).min(w - 1));
-                let (y0, y1) = (y.saturating_sub(1), (y + 1).min(h - 1));
-                for ny in y0..=y1 {
-                    for nx in x0..=x1 {
-                        let k = ny * w + nx;
-                        if edges[k] != 0 && self.labels[k] == UNLABELLED && dir[k] == d {
-                            self.labels[k] = id;
-                            self.stack.push(k as u32);
-                        }
-                    }
+                self.fill_cluster(edges, dir, w, start, min_px, &n8);
+            }
+        }
+    }
+
+    fn fill_cluster(
+        &mut self,
+        edges: &[u8],
+        dir: &[u8],
+        w: usize,
+        start: usize,
+        min_px: usize,
+        n8: &[isize; 8],
+    ) {
+        let d = dir[start];
+        let id = self.clusters.len() as u32;
+        // Position along the edge (perpendicular to the gradient; image x right, y down),
+        // in integers: the tangent's components are −1, 0 or 1.
+        let (dx, dy) = step(d);
+        let (tx, ty) = (-dy, dx);
+        let (mut lo, mut hi) = ((i32::MAX, 0u32), (i32::MIN, 0u32));
+        let first = self.members.len();
+        self.stack.clear();
+        let (sx, sy) = ((start % w) as u32, (start / w) as u32);
+        self.stack.push([start as u32, sx | sy << 16]);
+        self.labels[start] = id;
+        while let Some([j, xy]) = self.stack.pop() {
+            let (x, y) = ((xy & 0xffff) as i32, (xy >> 16) as i32);
+            let s = tx * x + ty * y;
+            self.members.push(j);
+            self.member_s.push(s);
+            // Ties go to the lower index, so the result does not depend on the fill order.
+            if s < lo.0 || (s == lo.0 && j < lo.1) {
+                lo = (s, j);
+            }
+            if s > hi.0 || (s == hi.0 && j < hi.1) {
+                hi = (s, j);
+            }
+            for (o, (ox, oy)) in n8.iter().zip(N8_XY) {
+                let k = (j as isize + o) as usize;
+                if edges[k] != 0 && self.labels[k] == UNLABELLED && dir[k] == d {
+                    self.labels[k] = id;
+                    let nxy = (x + ox) as u32 | ((y + oy) as u32) << 16;
+                    self.stack.push([k as u32, nxy]);
                 }
             }
-            let at = |j: u32| Vector2::new((j as usize % w) as f64, (j as usize / w) as f64);
-            let members = first..self.members.len();
-            let pixels = members.len();
-            let kept = pixels >= min_px;
-            let mid = (lo.0 + hi.0) / 2.0;
-            let middle = if kept {
-                let mut best = (f64::INFINITY, start as u32);
-                for &j in &self.members[members.clone()] {
-                    let s = t.x * (j as usize % w) as f64 + t.y * (j as usize / w) as f64;
-                    let e = (s - mid).abs();
-                    if e < best.0 || (e == best.0 && j < best.1) {
-                        best = (e, j);
-                    }
-                }
-                at(best.1)
-            } else {
-                (at(lo.1) + at(hi.1)) / 2.0
-            };
-            self.clusters.push(Cluster {
-                direction: d,
-                pixels,
-                ends: [at(lo.1), at(hi.1)],
-                middle,
-                members,
-                kept,
-            });
         }
+        let at = |j: u32| Vector2::new((j as usize % w) as f64, (j as usize / w) as f64);
+        let members = first..self.members.len();
+        let pixels = members.len();
+        let kept = pixels >= min_px;
+        let middle = if kept {
+            let twice_mid = lo.0 + hi.0;
+            let mut best = (i32::MAX, start as u32);
+            for (&j, &s) in self.members[members.clone()]
+                .iter()
+                .zip(&self.member_s[members.clone()])
+            {
+                let e = (2 * s - twice_mid).abs();
+                if e < best.0 || (e == best.0 && j < best.1) {
+                    best = (e, j);
+                }
+            }
+            at(best.1)
+        } else {
+            (at(lo.1) + at(hi.1)) / 2.0
+        };
+        self.clusters.push(Cluster {
+            direction: d,
+            pixels,
+            ends: [at(lo.1), at(hi.1)],
+            middle,
+            members,
+            kept,
+        });
     }
 
     /// Step 2: a segment per kept cluster through its extreme points, kept if the smoothed image

@@ -171,9 +171,13 @@ fn compare(img: &[u8], w: usize, h: usize, low: u16, high: u16) {
     let (smooth, mag, dir, edges) = reference(img, w, h, low, high);
     assert_eq!(det.smoothed(), &smooth[..], "Gaussian");
     assert_eq!(det.magnitude(), &mag[..], "Sobel magnitude");
-    for i in 0..w * h {
-        if mag[i] > 0 {
-            assert_eq!(det.directions()[i], dir[i], "direction at {i}");
+    // Directions are looked up inside the two-pixel frame where the magnitude reaches `low`.
+    for y in 2..h.saturating_sub(2) {
+        for x in 2..w.saturating_sub(2) {
+            let i = y * w + x;
+            if mag[i] >= low.max(1) {
+                assert_eq!(det.directions()[i], dir[i], "direction at ({x}, {y})");
+            }
         }
     }
     assert_eq!(det.edges(), &edges[..], "edge map");
