@@ -34,6 +34,24 @@ enum Command {
     Pose,
     /// Print the robot description in effect, as TOML.
     Config,
+    /// Detect the line in image files (PNG, JPEG, PPM): per frame the goal points (px of the
+    /// input image) and where they lie on the floor by the seed's calibration (m, body frame),
+    /// or "no line". The seed's "virtual-cam" workflow.
+    Vision {
+        /// Image files.
+        #[arg(required = true, value_name = "FILE")]
+        files: Vec<PathBuf>,
+        /// Write an overlay PNG per frame into this directory (edges, segments, chain ends,
+        /// goal points).
+        #[arg(long, value_name = "DIR")]
+        overlay: Option<PathBuf>,
+        /// Work at full resolution instead of averaging 2 × 2 blocks first.
+        #[arg(long)]
+        full_resolution: bool,
+        /// Use luminance instead of the red channel.
+        #[arg(long)]
+        luminance: bool,
+    },
 }
 
 fn load(robot: &Option<PathBuf>) -> Result<(Robot, RobotConfig)> {
@@ -109,6 +127,75 @@ fn print_pose(robot: &Robot) -> Result<()> {
     Ok(())
 }
 
+fn vision(
+    files: &[PathBuf],
+    overlay: Option<&PathBuf>,
+    full_resolution: bool,
+    luminance: bool,
+) -> Result<()> {
+    use hexapod_vision::calib::{Homography, SEED_CALIBRATION_SIZE, SEED_FLOOR_PAIRS};
+    use hexapod_vision::{Channel, Detector, DetectorConfig};
+    let config = DetectorConfig {
+        downsample: !full_resolution,
+        channel: if luminance {
+            Channel::Luminance
+        } else {
+            Channel::Red
+        },
+        ..DetectorConfig::default()
+    };
+    let mut det = Detector::new(config)?;
+    let seed_map = Homography::fit(&SEED_FLOOR_PAIRS)?;
+    if let Some(dir) = overlay {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("{}: cannot create the overlay directory", dir.display()))?;
+    }
+    for path in files {
+        let frame = hexapod_vision::io::load_frame(path)?;
+        let d = det.detect_frame(&frame)?;
+        // The seed's calibration is for 352-pixel-wide frames; scale it to this one.
+        let map = seed_map.for_image_scale(frame.width as f64 / SEED_CALIBRATION_SIZE.0 as f64);
+        let verdict = if d.no_line() {
+            "no line".to_owned()
+        } else if d.crossroad() {
+            format!("{} goals, crossroad", d.goals.len())
+        } else {
+            format!(
+                "{} goal{}",
+                d.goals.len(),
+                if d.goals.len() == 1 { "" } else { "s" }
+            )
+        };
+        println!(
+            "{}: {}×{} px, processed {}×{}: {verdict}",
+            path.display(),
+            frame.width,
+            frame.height,
+            d.width,
+            d.height
+        );
+        for g in &d.goals_input {
+            match map.to_floor(g) {
+                Some(f) => println!(
+                    "  goal ({:7.2}, {:7.2}) px  floor ({:.3}, {:.3}) m",
+                    g.x, g.y, f.x, f.y
+                ),
+                None => println!("  goal ({:7.2}, {:7.2}) px  above the horizon", g.x, g.y),
+            }
+        }
+        if let Some(dir) = overlay {
+            let stem = path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "frame".into());
+            let out = dir.join(format!("{stem}.overlay.png"));
+            let (w, h, rgb) = hexapod_vision::io::overlay(&det, 4);
+            hexapod_vision::io::save_png(&out, w, h, &rgb)?;
+        }
+    }
+    Ok(())
+}
+
 fn run(cli: Cli) -> Result<()> {
     let (robot, cfg) = load(&cli.robot)?;
     match cli.command.unwrap_or(Command::Pose) {
@@ -117,6 +204,12 @@ fn run(cli: Cli) -> Result<()> {
             print!("{}", cfg.to_toml());
             Ok(())
         }
+        Command::Vision {
+            files,
+            overlay,
+            full_resolution,
+            luminance,
+        } => vision(&files, overlay.as_ref(), full_resolution, luminance),
     }
 }
 

@@ -87,3 +87,88 @@ fn bad_robot_file_exits_non_zero_with_one_line() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent.toml"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A 176 × 143 frame of white floor with a vertical black tape from top to bottom.
+fn tape_frame(path: &std::path::Path) {
+    let (w, h) = (176u32, 143u32);
+    let mut rgb = Vec::with_capacity((3 * w * h) as usize);
+    for _y in 0..h {
+        for x in 0..w {
+            let v = if (80..92).contains(&x) { 28 } else { 225 };
+            rgb.extend([v, v, v]);
+        }
+    }
+    hexapod_vision::io::save_png(path, w, h, &rgb).unwrap();
+}
+
+#[test]
+fn vision_prints_goal_points_and_writes_overlays() {
+    let dir = std::env::temp_dir().join(format!("hexapodd-vision-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let frame = dir.join("tape.png");
+    tape_frame(&frame);
+    let blank = dir.join("blank.ppm");
+    std::fs::write(
+        &blank,
+        [b"P6\n4 4\n255\n".as_slice(), &[200u8; 48]].concat(),
+    )
+    .unwrap();
+    let overlays = dir.join("overlays");
+    let out = hexapodd(&[
+        "vision",
+        frame.to_str().unwrap(),
+        blank.to_str().unwrap(),
+        "--overlay",
+        overlays.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("tape.png: 176×143 px, processed 88×72: 2 goals"),
+        "{text}"
+    );
+    assert!(
+        text.contains("blank.ppm: 4×4 px, processed 2×2: no line"),
+        "{text}"
+    );
+    // Two goal lines, at the top and the bottom, on the tape's centre column (85.5 px).
+    let goals: Vec<&str> = text.lines().filter(|l| l.contains("goal (")).collect();
+    assert_eq!(goals.len(), 2, "{text}");
+    for g in goals {
+        let x: f64 = g
+            .split('(')
+            .nth(1)
+            .unwrap()
+            .split(',')
+            .next()
+            .unwrap()
+            .trim()
+            .parse()
+            .unwrap();
+        assert!((x - 85.5).abs() < 2.0, "{g}");
+        assert!(g.contains("floor ("), "{g}");
+    }
+    assert!(overlays.join("tape.overlay.png").exists());
+    assert!(overlays.join("blank.overlay.png").exists());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn vision_reports_a_bad_file_in_one_line() {
+    let dir = std::env::temp_dir().join(format!("hexapodd-vision-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let junk = dir.join("junk.png");
+    std::fs::write(&junk, b"not an image at all").unwrap();
+    for path in [junk.to_str().unwrap(), "/nonexistent/frame.png"] {
+        let out = hexapodd(&["vision", path]);
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+        assert!(err.contains(path), "{err}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
