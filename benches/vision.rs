@@ -216,6 +216,22 @@ fn main() {
         };
         println!("{stage:<12} {a:>10.2} {seed:>10} {ratio:>9} {b:>11.2} {c:>11.2}");
     }
+    if let Ok(path) = std::env::var("HEXAPOD_BENCH_JSON") {
+        // Edge detection alone (Gaussian, Sobel, NMS, hysteresis) and the whole pipeline, µs.
+        let entries: Vec<String> = columns
+            .iter()
+            .zip(sizes)
+            .map(|((name, t), (_, w, h, downsample, _))| {
+                format!(
+                    "\"{name}\": {{\"input\": \"{w}x{h}\", \"downsample\": {downsample}, \
+                     \"edges_us\": {:.3}, \"total_us\": {:.3}}}",
+                    t[1] + t[2] + t[3] + t[4],
+                    t[10]
+                )
+            })
+            .collect();
+        std::fs::write(&path, format!("{{{}}}\n", entries.join(", "))).expect("write json");
+    }
     println!(
         "\nSeed total: 79 ms per frame incl. 40 ms acquisition (Table 12.1); \
          the 39 ms of processing is the comparison for \"total\"."
