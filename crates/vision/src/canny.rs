@@ -119,6 +119,7 @@ pub fn direction(gx: i32, gy: i32) -> Direction {
         }
         t
     };
+    // |g| ≤ 2¹⁵ keeps the squares within u64; Sobel gives at most 1020.
     let (ax, ay) = (gx.unsigned_abs() as u64, gy.unsigned_abs() as u64);
     let two_ax2 = 2 * ax * ax;
     let horizontal = (ay + ax) * (ay + ax) <= two_ax2;
@@ -300,14 +301,29 @@ pub fn sobel(
     mag: &mut Vec<u16>,
     scratch: &mut Vec<i16>,
 ) -> u16 {
+    // Every interior pixel is written below; only the border needs zeroing, and only a change
+    // of size needs a resize.
     for v in [&mut *gx, &mut *gy] {
-        v.clear();
         v.resize(w * h, 0);
     }
-    mag.clear();
     mag.resize(w * h, 0);
     if w < 3 || h < 3 {
+        gx.fill(0);
+        gy.fill(0);
+        mag.fill(0);
         return 0;
+    }
+    for y in [0, h - 1] {
+        gx[y * w..(y + 1) * w].fill(0);
+        gy[y * w..(y + 1) * w].fill(0);
+        mag[y * w..(y + 1) * w].fill(0);
+    }
+    for y in 1..h - 1 {
+        for x in [y * w, y * w + w - 1] {
+            gx[x] = 0;
+            gy[x] = 0;
+            mag[x] = 0;
+        }
     }
     scratch.clear();
     scratch.resize(2 * w, 0);
@@ -391,9 +407,10 @@ pub fn suppress(
         let (start, end) = (y * w + 2, y * w + w - 2);
         let mut i = start;
         while i < end {
-            // Most pixels are below `low`: skip them eight at a time.
-            if i + 8 <= end && mag[i..i + 8].iter().all(|&m| m < low) {
-                i += 8;
+            // Most pixels are below `low`: skip them sixteen at a time (a max reduction, which
+            // vectorizes).
+            if i + 16 <= end && mag[i..i + 16].iter().fold(0u16, |a, &m| a.max(m)) < low {
+                i += 16;
                 continue;
             }
             let m = mag[i];
