@@ -23,6 +23,7 @@
 //! # Ok::<(), hexapod_kinematics::IkError>(())
 //! ```
 
+pub mod command;
 pub mod config;
 pub mod dynamics;
 pub mod io;
@@ -30,6 +31,7 @@ pub mod leg;
 pub mod model;
 pub mod zmp;
 
+pub use command::GaitCommand;
 pub use config::{ConfigError, DEFAULT_ROBOT_TOML, RobotConfig, load_robot};
 pub use dynamics::{BodyMotion, FrameMotion, GRAVITY, LegDynamics, LegMotion};
 pub use io::{ImageFrame, RobotIo};
