@@ -1,7 +1,21 @@
 //! Gait generation for the hexapod (seed ch. 16–19, App. C).
 //!
-//! This crate will own the gait patterns as data (tripod, ripple, wave: phase offsets and duty
-//! factor), the extreme positions AEP/PEP (eqs. 17.11–17.12), the constraint solver (reach
-//! annulus, joint limits, leg domains; lower v, then θ), the foot trajectory with its optimized
-//! z profile, and the trajectory optimizer, which takes its cost as a closure so that this
-//! crate does not depend on the simulator.
+//! - [`pattern`]: gait patterns as data (tripod, ripple, wave: swing starts and duty factor).
+//! - [`constraints`]: the extreme positions AEP/PEP (eqs. 17.11–17.12) and their constraints
+//!   (reach annulus, leg domains, joint limits), resolved in the seed's order — lower v, then θ —
+//!   by closed forms or numerically, with a report of what was limited and why.
+//! - [`trajectory`]: the swing height profile through N knots.
+//! - [`generator`]: command in, six foot targets out, at any control rate.
+//! - [`optimize`]: Nelder–Mead over the swing profile, with the cost as a closure so this crate
+//!   does not depend on the simulator.
+
+pub mod constraints;
+pub mod generator;
+pub mod optimize;
+pub mod pattern;
+pub mod trajectory;
+
+pub use constraints::{Constraints, Extreme, LegGeometry, Limits, Reason, Solver};
+pub use generator::{DEFAULT_GAIT_TOML, GaitConfig, GaitError, GaitOutput, Generator, PatternSpec};
+pub use pattern::Pattern;
+pub use trajectory::SwingProfile;

@@ -2,12 +2,14 @@
 
 use serde::{Deserialize, Serialize};
 
-/// Gait parameters of eqs. 17.11–17.12: step length per gait cycle, walking direction and body
-/// rotation per step. SI units; angles counter-clockwise seen from above, 0 = body +x.
+/// Gait parameters of eqs. 17.11–17.12: step length, walking direction and body rotation per
+/// step. A step is one stance phase: the AEP and PEP are `step_length` apart, so the body moves
+/// `step_length` while a foot is on the ground (twice per cycle in a tripod gait). SI units;
+/// angles counter-clockwise seen from above, 0 = body +x.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GaitCommand {
-    /// v: distance the body travels per gait cycle, m (≥ 0).
+    /// v: distance the body travels per step, m (≥ 0).
     pub step_length: f64,
     /// φ: direction of travel in the body frame, rad.
     pub direction: f64,

@@ -5,7 +5,9 @@ use std::str::FromStr;
 
 /// One of the six legs, named as in the seed (§4.2.1): L = left, R = right; 1 front, 2 middle,
 /// 3 rear.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
 pub enum LegId {
     L1,
     L2,

@@ -1,0 +1,102 @@
+//! The foot trajectory (§19): straight in x-y between the extreme positions, and a swing height
+//! profile through N knots, interpolated so that it starts and ends on the ground with zero
+//! vertical velocity.
+
+use serde::{Deserialize, Serialize};
+
+/// The swing's height above the ground at N evenly spaced interior points of the swing
+/// (swing phase k/(N+1), k = 1…N), m. The ends are on the ground with zero vertical velocity; in
+/// between, a monotone cubic (Fritsch–Carlson) that never overshoots the knots.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SwingProfile {
+    pub heights: Vec<f64>,
+}
+
+impl Default for SwingProfile {
+    /// The seed's optimized profile (§19: z = [−0.1402, −0.1112, −0.1161, −0.1258, −0.1301] m in
+    /// the body frame at the 0.15 m standing height), as heights above the ground.
+    fn default() -> Self {
+        Self {
+            heights: vec![0.0098, 0.0388, 0.0339, 0.0242, 0.0199],
+        }
+    }
+}
+
+/// Profile errors.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ProfileError {
+    #[error("the swing profile needs at least one knot")]
+    Empty,
+    #[error(
+        "swing height {index} must be finite and ≥ 0 m (the foot cannot go below the ground), found {value}"
+    )]
+    Height { index: usize, value: f64 },
+}
+
+impl SwingProfile {
+    /// The seed's initial guess (§19): a square wave, 0.02 m up for the whole swing.
+    pub fn square(n: usize, height: f64) -> Self {
+        Self {
+            heights: vec![height; n],
+        }
+    }
+
+    pub fn validate(&self) -> Result<(), ProfileError> {
+        if self.heights.is_empty() {
+            return Err(ProfileError::Empty);
+        }
+        for (index, &value) in self.heights.iter().enumerate() {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(ProfileError::Height { index, value });
+            }
+        }
+        Ok(())
+    }
+
+    /// Height above the ground at swing phase `s` ∈ [0, 1].
+    pub fn height(&self, s: f64) -> f64 {
+        let n = self.heights.len();
+        if n == 0 {
+            return 0.0;
+        }
+        let s = s.clamp(0.0, 1.0);
+        let h = 1.0 / (n + 1) as f64;
+        // Knot k at s = k h, k = 0…n+1, with y₀ = y_{n+1} = 0.
+        let y = |k: usize| {
+            if k == 0 || k == n + 1 {
+                0.0
+            } else {
+                self.heights[k - 1]
+            }
+        };
+        let k = ((s / h).floor() as usize).min(n);
+        let t = (s - k as f64 * h) / h;
+        let slope = |k: usize| -> f64 {
+            // Fritsch–Carlson: zero at the ends (zero vertical velocity on the ground) and at
+            // local extrema, else the harmonic mean of the neighbouring secants.
+            if k == 0 || k == n + 1 {
+                return 0.0;
+            }
+            let (d0, d1) = ((y(k) - y(k - 1)) / h, (y(k + 1) - y(k)) / h);
+            if d0 * d1 <= 0.0 {
+                0.0
+            } else {
+                2.0 / (1.0 / d0 + 1.0 / d1)
+            }
+        };
+        let (y0, y1, m0, m1) = (y(k), y(k + 1), slope(k) * h, slope(k + 1) * h);
+        let (t2, t3) = (t * t, t * t * t);
+        (2.0 * t3 - 3.0 * t2 + 1.0) * y0
+            + (t3 - 2.0 * t2 + t) * m0
+            + (-2.0 * t3 + 3.0 * t2) * y1
+            + (t3 - t2) * m1
+    }
+}
+
+/// Smoothstep 3s² − 2s³: from 0 to 1 with zero velocity at both ends (the x-y progress of a
+/// swing along its straight line).
+pub fn smoothstep(s: f64) -> f64 {
+    let s = s.clamp(0.0, 1.0);
+    s * s * (3.0 - 2.0 * s)
+}
