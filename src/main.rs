@@ -1,6 +1,9 @@
 //! `hexapodd`: the hexapod controller binary. It composes the workspace's crates; no
 //! algorithm lives here.
 
+mod perception;
+mod run;
+
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -22,6 +25,53 @@ struct Cli {
     /// Robot description (TOML). Default: the embedded seed robot.
     #[arg(long, global = true, value_name = "FILE")]
     robot: Option<PathBuf>,
+
+    /// Run the autonomous mission in simulation: the robot walks the course seeing through the
+    /// simulated camera, planning routes and tracking the line.
+    #[arg(long)]
+    sim: bool,
+
+    /// Course file (TOML, the format of `config/course.toml`). Default: the seed's course.
+    #[arg(long, value_name = "FILE")]
+    course: Option<PathBuf>,
+
+    /// Gait settings (TOML, the format of `config/gait.toml`). Default: the embedded ones.
+    #[arg(long, value_name = "FILE")]
+    gait: Option<PathBuf>,
+
+    /// Goal nodes in order, e.g. `8,15,11,16` (the seed's example, the default); a name that is
+    /// not a number is an edge goal.
+    #[arg(long, value_delimiter = ',', value_name = "GOALS")]
+    goals: Option<Vec<String>>,
+
+    /// Start node.
+    #[arg(long, default_value_t = 0)]
+    start: u32,
+
+    /// Stop after this much simulated time, s.
+    #[arg(long, default_value_t = 1200.0)]
+    duration: f64,
+
+    /// Control rate, Hz.
+    #[arg(long, default_value_t = 50.0)]
+    rate: f64,
+
+    /// Simulator step, s (the seed's 0.5 ms; the implicit integrator is stable to 2 ms).
+    #[arg(long, default_value_t = 0.0005)]
+    dt: f64,
+
+    /// Stride while following the line, m per step (one stance phase; a tripod steps twice per
+    /// cycle).
+    #[arg(long, default_value_t = 0.06)]
+    step: f64,
+
+    /// Write the run's summary as JSON.
+    #[arg(long, value_name = "FILE")]
+    summary: Option<PathBuf>,
+
+    /// No progress lines.
+    #[arg(long, short)]
+    quiet: bool,
 
     #[command(subcommand)]
     command: Option<Command>,
@@ -196,8 +246,65 @@ fn vision(
     Ok(())
 }
 
+fn read(path: &PathBuf) -> Result<String> {
+    std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))
+}
+
+fn sim(cli: &Cli, robot: Robot) -> Result<()> {
+    let course = match &cli.course {
+        Some(p) => hexapod_nav::Course::load(p)?,
+        None => hexapod_nav::Course::seed(),
+    };
+    let gait = match &cli.gait {
+        Some(p) => hexapod_gait::GaitConfig::parse(&read(p)?, &p.display().to_string())?,
+        None => hexapod_gait::GaitConfig::default_gait(),
+    };
+    let goals = match &cli.goals {
+        Some(g) => g
+            .iter()
+            .map(|s| match s.trim().parse::<u32>() {
+                Ok(n) => hexapod_nav::Goal::Node(n),
+                Err(_) => hexapod_nav::Goal::Edge(s.trim().to_owned()),
+            })
+            .collect(),
+        None => [8, 15, 11, 16].map(hexapod_nav::Goal::Node).to_vec(),
+    };
+    if !(cli.rate.is_finite() && cli.rate > 0.0) {
+        anyhow::bail!("--rate: expected a control rate > 0 Hz, found {}", cli.rate);
+    }
+    if !(cli.duration.is_finite() && cli.duration > 0.0) {
+        anyhow::bail!("--duration: expected a time > 0 s, found {}", cli.duration);
+    }
+    let options = run::SimOptions {
+        robot,
+        course,
+        gait,
+        start: cli.start,
+        goals,
+        duration_s: cli.duration,
+        control_hz: cli.rate,
+        dt_s: cli.dt,
+        step_length_m: cli.step,
+        progress: !cli.quiet,
+    };
+    let summary = run::simulate(options)?;
+    println!("{summary}");
+    if let Some(path) = &cli.summary {
+        let text = serde_json::to_string_pretty(&summary)?;
+        std::fs::write(path, text + "\n")
+            .with_context(|| format!("{}: cannot write the summary", path.display()))?;
+    }
+    if !summary.finished {
+        anyhow::bail!("{}", summary.outcome);
+    }
+    Ok(())
+}
+
 fn run(cli: Cli) -> Result<()> {
     let (robot, cfg) = load(&cli.robot)?;
+    if cli.sim {
+        return sim(&cli, robot);
+    }
     match cli.command.unwrap_or(Command::Pose) {
         Command::Pose => print_pose(&robot),
         Command::Config => {

@@ -172,3 +172,64 @@ fn vision_reports_a_bad_file_in_one_line() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn sim_mission_on_the_test_course_reaches_its_goal_and_writes_the_summary() {
+    let dir = std::env::temp_dir().join(format!("hexapodd-sim-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let summary = dir.join("summary.json");
+    let course = concat!(env!("CARGO_MANIFEST_DIR"), "/config/test_course.toml");
+    // The 2 ms step keeps the test short in a debug build; the App. G tests cover it.
+    let out = hexapodd(&[
+        "--sim",
+        "--course",
+        course,
+        "--goals",
+        "1",
+        "--duration",
+        "90",
+        "--dt",
+        "0.002",
+        "--quiet",
+        "--summary",
+        summary.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("mission finished"), "{stdout}");
+    let text = std::fs::read_to_string(&summary).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    for key in [
+        "goals_reached",
+        "goals_total",
+        "distance_m",
+        "sim_time_s",
+        "wall_time_s",
+        "real_time_factor",
+        "tape_distance_mean_m",
+        "tape_distance_max_m",
+        "zmp_margin_min_m",
+        "deadline_misses",
+        "log_path",
+    ] {
+        assert!(v.get(key).is_some(), "summary lacks {key}: {text}");
+    }
+    assert_eq!(v["goals_reached"], 1);
+    assert!(v["tape_distance_mean_m"].as_f64().unwrap() < 0.03, "{text}");
+    // The robot walked the 1.99 m edge.
+    assert!(v["distance_m"].as_f64().unwrap() > 1.5, "{text}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn sim_with_an_unknown_goal_fails_in_one_line() {
+    let out = hexapodd(&["--sim", "--goals", "99", "--quiet"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(err.contains("99"), "{err}");
+}

@@ -7,8 +7,9 @@
 //!   stance feet move together by the inverse of the body's commanded motion for the tick
 //!   (v per stance phase along φ, θ per stance phase), so a command that changes mid-stance
 //!   never makes the feet slide against each other;
-//! - **swing**: from where it lifted off to the current AEP, straight in x-y (smoothstep along the
-//!   line, zero velocity at both ends) and up by the swing profile.
+//! - **swing**: from where it lifted off to the current AEP in x-y (a cubic Hermite whose end
+//!   velocities match the stance feet's, so the foot lifts off and touches down at rest relative
+//!   to the floor), and up by the swing profile.
 //!
 //! Every foot's displacement per tick is capped at `max_foot_speed × dt`, so no command change
 //! (a reversal, a turn in place) can ask for a jump the servos cannot follow. A stop command
@@ -21,7 +22,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::constraints::{ConstraintError, Constraints, LegGeometry, Limits, Solver, extremes};
 use crate::pattern::{Pattern, PatternError};
-use crate::trajectory::{ProfileError, SwingProfile, smoothstep};
+use crate::trajectory::{ProfileError, SwingProfile, hermite};
 
 /// The built-in gait settings (`config/gait.toml`).
 pub const DEFAULT_GAIT_TOML: &str = include_str!("../../../config/gait.toml");
@@ -48,6 +49,12 @@ pub struct GaitConfig {
     /// Largest joint speed the generator asks for, rad/s: the servos' loaded speed limit
     /// (SPEC §2: ω_max = 7.1574 − 8.2921 |τ| rad/s, 4.67 rad/s at 0.3 N·m).
     pub max_joint_speed_rad_s: f64,
+    /// Largest change of the commanded stride velocity (v along φ, as a vector), m per step per
+    /// second: starting, stopping and turning the stride ramp instead of jerking the body (a
+    /// step change from standing sets the tripod rocking).
+    pub max_step_change_m_per_s: f64,
+    /// Largest change of the commanded rotation, rad per step per second.
+    pub max_rotation_change_rad_per_s: f64,
     #[serde(default)]
     pub solver: Solver,
     pub swing: SwingProfile,
@@ -122,6 +129,17 @@ impl GaitConfig {
                 ),
             ));
         }
+        for (key, v) in [
+            ("max_step_change_m_per_s", self.max_step_change_m_per_s),
+            (
+                "max_rotation_change_rad_per_s",
+                self.max_rotation_change_rad_per_s,
+            ),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(invalid(key, format!("expected a rate > 0, found {v}")));
+            }
+        }
         if !(self.max_foot_speed_m_s.is_finite() && self.max_foot_speed_m_s > 0.0) {
             return Err(invalid(
                 "max_foot_speed_m_s",
@@ -194,6 +212,10 @@ pub struct GaitOutput {
     pub held: [bool; 6],
     /// True while the generator stands still with every foot at its normal position.
     pub standing: bool,
+    /// The body's commanded motion this tick (dead reckoning): displacement in the body frame
+    /// at the start of the tick, m, and rotation, rad (positive left).
+    pub body_moved: Vector2<f64>,
+    pub body_turned: f64,
 }
 
 /// The gait generator's state.
@@ -205,6 +227,10 @@ pub struct Generator {
     swing: SwingProfile,
     max_foot_speed: f64,
     max_joint_speed: f64,
+    max_step_change: f64,
+    max_rotation_change: f64,
+    /// The ramped command (what the stride does now).
+    current: GaitCommand,
     solver: Solver,
     phase: f64,
     lift: [Vector3<f64>; 6],
@@ -236,6 +262,9 @@ impl Generator {
             swing: cfg.swing.clone(),
             max_foot_speed: cfg.max_foot_speed_m_s,
             max_joint_speed: cfg.max_joint_speed_rad_s,
+            max_step_change: cfg.max_step_change_m_per_s,
+            max_rotation_change: cfg.max_rotation_change_rad_per_s,
+            current: GaitCommand::STOP,
             solver: cfg.solver,
             phase: 0.0,
             lift: feet,
@@ -250,6 +279,8 @@ impl Generator {
                 joints,
                 held: [false; 6],
                 standing: true,
+                body_moved: Vector2::zeros(),
+                body_turned: 0.0,
             },
         })
     }
@@ -279,7 +310,36 @@ impl Generator {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(GaitError::Period(dt));
         }
-        let limits = self.geometry.resolve(cmd, self.solver)?;
+        if !cmd.is_finite() {
+            return Err(ConstraintError::NotFinite(*cmd).into());
+        }
+        // Ramp the stride towards the request: its velocity vector and its rotation.
+        let stride =
+            |c: &GaitCommand| Vector2::new(c.direction.cos(), c.direction.sin()) * c.step_length;
+        let (now, want) = (stride(&self.current), stride(cmd));
+        let delta = want - now;
+        let max = self.max_step_change * dt;
+        let next = if delta.norm() > max {
+            now + delta * (max / delta.norm())
+        } else {
+            want
+        };
+        let max_turn = self.max_rotation_change * dt;
+        let rotation = self.current.rotation
+            + (cmd.rotation - self.current.rotation).clamp(-max_turn, max_turn);
+        let ramped = GaitCommand {
+            step_length: next.norm(),
+            // Keep the requested direction while the stride is (nearly) zero.
+            direction: if next.norm() > 1e-9 {
+                next.y.atan2(next.x)
+            } else {
+                cmd.direction
+            },
+            rotation,
+        };
+        let mut limits = self.geometry.resolve(&ramped, self.solver)?;
+        limits.requested = *cmd;
+        self.current = limits.granted;
         let g = limits.granted;
         let ext = extremes(self.geometry.normal(), &g);
         let height = self.geometry.height();
@@ -299,6 +359,8 @@ impl Generator {
         if at_rest && settled {
             o.standing = true;
             o.swinging = [false; 6];
+            o.body_moved = Vector2::zeros();
+            o.body_turned = 0.0;
             return Ok(&self.out);
         }
         o.standing = false;
@@ -309,6 +371,9 @@ impl Generator {
         let d =
             Vector2::new(g.direction.cos(), g.direction.sin()) * (g.step_length * dt / stance_s);
         let turn = Rotation2::new(-g.rotation * dt / stance_s);
+        o.body_moved = d;
+        o.body_turned = g.rotation * dt / stance_s;
+        let omega = g.rotation / stance_s;
         let max_move = self.max_foot_speed * dt;
         for leg in 0..6 {
             let p = self.pattern.leg_phase(leg, next);
@@ -330,7 +395,13 @@ impl Generator {
                     1.0
                 };
                 let lift = self.lift[leg].xy();
-                let xy = lift + (ext[leg][0] - lift) * smoothstep(u);
+                // A cubic Hermite from lift-off to the AEP whose end tangents are the stance
+                // feet's velocity: the foot leaves and meets the ground at rest relative to the
+                // floor, so it neither shoves nor scuffs.
+                let t_swing = (1.0 - beta) * self.period * (1.0 - s0);
+                let ground =
+                    |p: Vector2<f64>| (-d / dt - Vector2::new(-p.y, p.x) * omega) * t_swing;
+                let xy = hermite(u, lift, ext[leg][0], ground(lift), ground(ext[leg][0]));
                 // A swing that began mid-profile (at start-up) began on the ground: fade the
                 // difference out over the swing.
                 let lift_h = self.swing.height(s0) * (1.0 - u);

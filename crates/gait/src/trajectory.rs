@@ -100,3 +100,19 @@ pub fn smoothstep(s: f64) -> f64 {
     let s = s.clamp(0.0, 1.0);
     s * s * (3.0 - 2.0 * s)
 }
+
+/// Cubic Hermite on s ∈ [0, 1] from `a` to `b` with end tangents `ma`, `mb` (per unit s).
+pub fn hermite(
+    s: f64,
+    a: hexapod_kinematics::nalgebra::Vector2<f64>,
+    b: hexapod_kinematics::nalgebra::Vector2<f64>,
+    ma: hexapod_kinematics::nalgebra::Vector2<f64>,
+    mb: hexapod_kinematics::nalgebra::Vector2<f64>,
+) -> hexapod_kinematics::nalgebra::Vector2<f64> {
+    let s = s.clamp(0.0, 1.0);
+    let (s2, s3) = (s * s, s * s * s);
+    a * (2.0 * s3 - 3.0 * s2 + 1.0)
+        + ma * (s3 - 2.0 * s2 + s)
+        + b * (-2.0 * s3 + 3.0 * s2)
+        + mb * (s3 - s2)
+}

@@ -4,8 +4,11 @@
 //! A line edge's tape (and a terrain edge's, when it gives `corner_radius_m`) is the polyline
 //! `from → waypoints… → to` with every interior corner rounded by a tangent arc of
 //! `corner_radius_m` (the course has no curve under 0.5 m radius,
-//! seed §2). The seed's course is embedded as [`DEFAULT_COURSE_TOML`], a small test course as
-//! [`TEST_COURSE_TOML`].
+//! seed §2). An edge may carry its command queues (`[[edges.commands]]` for `from → to`,
+//! `[[edges.reverse_commands]]` for `to → from`; see [`crate::transfer`]); commands are checked
+//! on load (required and forbidden keys per action, positive distances and times, a
+//! `turn_to_edge` edge that touches the queue's start node). The seed's course is embedded as
+//! [`DEFAULT_COURSE_TOML`], a small test course as [`TEST_COURSE_TOML`].
 
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use std::f64::consts::PI;
@@ -15,6 +18,10 @@ use hexapod_kinematics::ConfigError;
 use hexapod_kinematics::config::describe_toml_error;
 use hexapod_kinematics::nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
+
+use crate::transfer::{
+    Action, ActionKind, CommandConfig, EdgeEnd, QueuedCommand, StopCriterion, default_queue,
+};
 
 /// The seed's course (`config/course.toml`).
 pub const DEFAULT_COURSE_TOML: &str = include_str!("../../../config/course.toml");
@@ -103,6 +110,12 @@ pub struct EdgeConfig {
     pub corner_radius_m: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub note: Option<String>,
+    /// Command queue for travelling `from → to` (seed §14.5); empty: the default queue.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub commands: Vec<CommandConfig>,
+    /// Command queue for travelling `to → from` (two-way edges only); empty: the default queue.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub reverse_commands: Vec<CommandConfig>,
 }
 
 /// One piece of tape centre line.
@@ -156,6 +169,23 @@ impl Segment {
 
     pub fn start(&self) -> Vector2<f64> {
         self.point_at(0.0)
+    }
+
+    /// Unit tangent at arc length `s` (clamped), in the segment's direction of travel.
+    pub fn direction_at(&self, s: f64) -> Vector2<f64> {
+        match *self {
+            Segment::Line { a, b } => (b - a).try_normalize(0.0).unwrap_or(Vector2::x()),
+            Segment::Arc {
+                radius,
+                start,
+                sweep,
+                ..
+            } => {
+                let t = (s / (radius * sweep.abs())).clamp(0.0, 1.0);
+                let ang = start + sweep * t;
+                Vector2::new(-ang.sin(), ang.cos()) * sweep.signum()
+            }
+        }
     }
 
     pub fn end(&self) -> Vector2<f64> {
@@ -308,6 +338,20 @@ impl Tape {
             .fold(f64::INFINITY, f64::min)
     }
 
+    /// Unit tangent where the tape leaves its first point.
+    pub fn start_direction(&self) -> Vector2<f64> {
+        self.segments
+            .first()
+            .map_or(Vector2::x(), |s| s.direction_at(0.0))
+    }
+
+    /// Unit tangent where the tape reaches its last point.
+    pub fn end_direction(&self) -> Vector2<f64> {
+        self.segments
+            .last()
+            .map_or(Vector2::x(), |s| s.direction_at(f64::INFINITY))
+    }
+
     /// Point at arc length `s` along the whole tape.
     pub fn point_at(&self, mut s: f64) -> Vector2<f64> {
         for seg in &self.segments {
@@ -372,6 +416,28 @@ pub struct Edge {
     /// The tape of a line edge.
     pub tape: Option<Tape>,
     pub note: Option<String>,
+    /// The course file's queue for `from → to`; empty when the edge uses the default queue.
+    pub commands: Vec<QueuedCommand>,
+    /// The course file's queue for `to → from`; empty when the edge uses the default queue.
+    pub reverse_commands: Vec<QueuedCommand>,
+}
+
+/// One edge travelled in one direction (indices into [`Course::edges`] and [`Course::nodes`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Traversal {
+    pub edge: usize,
+    pub from: usize,
+    pub to: usize,
+}
+
+impl Traversal {
+    /// Whether the edge is travelled in its file direction (`from → to`).
+    pub fn is_forward(&self, course: &Course) -> bool {
+        course
+            .edges
+            .get(self.edge)
+            .is_some_and(|e| e.from == self.from && e.to == self.to)
+    }
 }
 
 /// A validated course.
@@ -610,16 +676,41 @@ impl Course {
                 one_way: e.one_way,
                 tape,
                 note: e.note.clone(),
+                commands: Vec::new(),
+                reverse_commands: Vec::new(),
             });
         }
 
-        let course = Course {
+        let mut course = Course {
             name: cfg.name.clone(),
             tape_width: w,
             floor,
             nodes,
             edges,
         };
+        // Command queues refer to edges by name, so they are checked once all edges are known.
+        for (i, e) in cfg.edges.iter().enumerate() {
+            let (from, to) = (course.edges[i].from, course.edges[i].to);
+            let fwd = parse_queue(&course, file, i, "commands", &e.commands, from)?;
+            if !e.reverse_commands.is_empty() && e.one_way {
+                return Err(invalid(
+                    file,
+                    format!("edges[{i}].reverse_commands"),
+                    "no reverse queue on a one-way edge",
+                    format!("{} commands", e.reverse_commands.len()),
+                ));
+            }
+            let rev = parse_queue(
+                &course,
+                file,
+                i,
+                "reverse_commands",
+                &e.reverse_commands,
+                to,
+            )?;
+            course.edges[i].commands = fwd;
+            course.edges[i].reverse_commands = rev;
+        }
         // Every node reachable from the start over directed edges.
         let start = course
             .nodes
@@ -688,6 +779,87 @@ impl Course {
             .any(|s| s.distance_to(p) <= half)
     }
 
+    /// Index of the edge with this name.
+    pub fn edge_index(&self, name: &str) -> Option<usize> {
+        self.edges.iter().position(|e| e.name == name)
+    }
+
+    /// Number of tape ends at node index `n` (a tape whose both ends are at `n` counts twice).
+    pub fn tape_degree(&self, n: usize) -> usize {
+        self.edges
+            .iter()
+            .filter(|e| e.tape.is_some())
+            .map(|e| usize::from(e.from == n) + usize::from(e.to == n))
+            .sum()
+    }
+
+    /// What the robot observes at node index `n`: a crossroad where three or more tapes meet,
+    /// the line's end at a single tape, nothing special where two meet.
+    pub fn edge_end(&self, n: usize) -> EdgeEnd {
+        match self.tape_degree(n) {
+            0 => EdgeEnd::Untaped,
+            1 => EdgeEnd::LineEnd,
+            2 => EdgeEnd::PassThrough,
+            _ => EdgeEnd::Crossroad,
+        }
+    }
+
+    /// Whether node index `n` is seen as a crossroad (three or more tapes meet there).
+    pub fn is_crossroad(&self, n: usize) -> bool {
+        self.edge_end(n) == EdgeEnd::Crossroad
+    }
+
+    /// Heading (rad, world frame, counter-clockwise from +x) in which edge `edge` leaves node
+    /// index `node`: the tape's tangent there, or the straight line to the other node for an
+    /// edge without tape. `None` when the edge does not touch the node.
+    pub fn departure_heading(&self, edge: usize, node: usize) -> Option<f64> {
+        let e = self.edges.get(edge)?;
+        let d = if e.from == node {
+            match &e.tape {
+                Some(t) => t.start_direction(),
+                None => self.nodes[e.to].position - self.nodes[e.from].position,
+            }
+        } else if e.to == node {
+            match &e.tape {
+                Some(t) => -t.end_direction(),
+                None => self.nodes[e.from].position - self.nodes[e.to].position,
+            }
+        } else {
+            return None;
+        };
+        Some(d.y.atan2(d.x))
+    }
+
+    /// Heading (rad, world frame) in which edge `edge` arrives at node index `node`.
+    pub fn arrival_heading(&self, edge: usize, node: usize) -> Option<f64> {
+        // Arriving is leaving backwards.
+        Some(wrap_angle(self.departure_heading(edge, node)? + PI))
+    }
+
+    /// The command queue for one traversal: the course file's, or the default queue
+    /// ([`default_queue`]).
+    pub fn queue(&self, t: Traversal) -> Vec<QueuedCommand> {
+        let Some(e) = self.edges.get(t.edge) else {
+            return Vec::new();
+        };
+        let explicit = if t.is_forward(self) {
+            &e.commands
+        } else {
+            &e.reverse_commands
+        };
+        if !explicit.is_empty() {
+            return explicit.clone();
+        }
+        let straight = (self.nodes[t.to].position - self.nodes[t.from].position).norm();
+        default_queue(
+            t.edge,
+            e.tape.is_some(),
+            e.length,
+            straight,
+            self.edge_end(t.to),
+        )
+    }
+
     /// All tape segments, each with the index of its edge.
     pub fn tape_segments(&self) -> impl Iterator<Item = (usize, &Segment)> {
         self.edges
@@ -696,4 +868,125 @@ impl Course {
             .filter_map(|(i, e)| e.tape.as_ref().map(|t| (i, t)))
             .flat_map(|(i, t)| t.segments.iter().map(move |s| (i, s)))
     }
+}
+
+/// An angle wrapped to (−π, π].
+pub fn wrap_angle(a: f64) -> f64 {
+    let w = a.rem_euclid(2.0 * PI);
+    if w > PI { w - 2.0 * PI } else { w }
+}
+
+/// Validate one edge's command queue; `start` is the node index the queue starts at.
+fn parse_queue(
+    course: &Course,
+    file: &str,
+    edge: usize,
+    field: &str,
+    cmds: &[CommandConfig],
+    start: usize,
+) -> Result<Vec<QueuedCommand>, ConfigError> {
+    let mut out = Vec::with_capacity(cmds.len());
+    for (k, c) in cmds.iter().enumerate() {
+        let key = |name: &str| format!("edges[{edge}].{field}[{k}].{name}");
+        let positive = |v: Option<f64>, name: &str, what: &str| -> Result<(), ConfigError> {
+            match v {
+                Some(x) if !(x.is_finite() && x > 0.0) => {
+                    Err(invalid(file, key(name), &format!("a positive {what}"), x))
+                }
+                _ => Ok(()),
+            }
+        };
+        positive(c.max_distance_m, "max_distance_m", "distance in m")?;
+        positive(c.max_time_s, "max_time_s", "time in s")?;
+        match c.until {
+            Some(StopCriterion::DistanceM(x)) => positive(Some(x), "until", "distance in m")?,
+            Some(StopCriterion::TimeS(x)) => positive(Some(x), "until", "time in s")?,
+            _ => {}
+        }
+        let forbid = |present: bool, name: &str| -> Result<(), ConfigError> {
+            if present {
+                Err(invalid(
+                    file,
+                    key(name),
+                    &format!("no `{name}` for the action {:?}", c.action),
+                    "a value",
+                ))
+            } else {
+                Ok(())
+            }
+        };
+        let require_until = || {
+            c.until.ok_or_else(|| {
+                invalid(
+                    file,
+                    key("until"),
+                    "a stop criterion (distance_m, time_s, line_lost, line_found, crossroad)",
+                    "none",
+                )
+            })
+        };
+        let self_ending = matches!(
+            c.action,
+            ActionKind::Turn | ActionKind::TurnToEdge | ActionKind::StopOnLine
+        );
+        if self_ending {
+            forbid(c.until.is_some(), "until")?;
+        }
+        if c.action != ActionKind::Turn {
+            forbid(c.angle_rad.is_some(), "angle_rad")?;
+        }
+        if c.action != ActionKind::TurnToEdge {
+            forbid(c.edge.is_some(), "edge")?;
+        }
+        let (action, until) = match c.action {
+            ActionKind::FollowLine => (Action::FollowLine, Some(require_until()?)),
+            ActionKind::WalkBlind => (Action::WalkBlind, Some(require_until()?)),
+            ActionKind::SeekLine => (
+                Action::SeekLine,
+                Some(c.until.unwrap_or(StopCriterion::LineFound)),
+            ),
+            ActionKind::StopOnLine => (Action::StopOnLine, None),
+            ActionKind::Turn => {
+                let a = c.angle_rad.ok_or_else(|| {
+                    invalid(file, key("angle_rad"), "a turn angle in rad", "none")
+                })?;
+                if !(a.is_finite() && a.abs() <= 2.0 * PI) {
+                    return Err(invalid(
+                        file,
+                        key("angle_rad"),
+                        "an angle within ±2π rad",
+                        a,
+                    ));
+                }
+                (Action::Turn { angle_rad: a }, None)
+            }
+            ActionKind::TurnToEdge => {
+                let name = c.edge.as_deref().ok_or_else(|| {
+                    invalid(file, key("edge"), "the name of an edge to face", "none")
+                })?;
+                let target = course.edge_index(name).ok_or_else(|| {
+                    invalid(file, key("edge"), "the name of an edge of [[edges]]", name)
+                })?;
+                if course.departure_heading(target, start).is_none() {
+                    return Err(invalid(
+                        file,
+                        key("edge"),
+                        &format!(
+                            "an edge that touches node {} (where this queue starts)",
+                            course.nodes[start].id
+                        ),
+                        name,
+                    ));
+                }
+                (Action::TurnToEdge { edge: target }, None)
+            }
+        };
+        out.push(QueuedCommand {
+            action,
+            until,
+            max_distance_m: c.max_distance_m,
+            max_time_s: c.max_time_s,
+        });
+    }
+    Ok(out)
 }

@@ -1,0 +1,853 @@
+//! The mission layers of seed §14 (Fig. 14.2) above motion management: goal management, path
+//! management, transfer management and localization, and [`Mission`], which stacks them with
+//! the [motion layer](crate::motion) into one `step(perception, dt) -> gait command`.
+//!
+//! * Goal management (§14.3): the goals in the given order, no reordering; the last goal ends
+//!   the run.
+//! * Path management (§14.4): A* from the current node to the goal node, or the shortest route
+//!   through the goal edge; re-plans when localization puts the robot somewhere else.
+//! * Transfer management (§14.5): runs the command queue of each edge of the route.
+//! * Localization (§13.2): the position snaps to a node whenever a crossroad is seen. Which
+//!   node: the seed assumes "the perceived crossroad is the correct node"; here that is the
+//!   expected end of the edge when the dead-reckoned position (odometry since the last node,
+//!   plus the camera's look-ahead) is within [`MissionConfig::expected_radius_m`] of it, else
+//!   the crossroad node nearest the dead-reckoned position — a wrong node, which triggers a
+//!   re-plan. Crossroads count only while the robot follows a line (walking blind it may cross
+//!   other tapes).
+
+use std::sync::Arc;
+
+use hexapod_kinematics::GaitCommand;
+use hexapod_kinematics::nalgebra::Vector2;
+use thiserror::Error;
+
+use crate::astar::{Graph, PlanError, Route};
+use crate::course::{Course, EdgeKind, Traversal, wrap_angle};
+use crate::motion::{
+    Debounce, MotionAction, MotionCommand, MotionConfig, MotionFailure, MotionManager, MotionStatus,
+};
+pub use crate::motion::{LinePoints, Perception};
+use crate::transfer::{Action, CROSSROAD_APPROACH_M, QueuedCommand, StopCriterion};
+
+/// A mission goal (§14.3.1): reach a node, or travel an edge.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Goal {
+    /// A node id.
+    Node(u32),
+    /// An edge name; travelled in any allowed direction.
+    Edge(String),
+}
+
+// ------------------------------------------------------------------------------------------
+// Goal management
+
+/// Input of the goal layer for one tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct GoalEvents {
+    /// The goal being pursued has been reached.
+    pub reached: bool,
+}
+
+/// Output of the goal layer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GoalCommand {
+    /// Pursue goal number `index` of the list.
+    Pursue { index: usize },
+    /// All goals done: the run is over.
+    Finished,
+}
+
+/// Goal management: the goals in the order given.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GoalManager {
+    goals: Vec<Goal>,
+    next: usize,
+}
+
+impl GoalManager {
+    pub fn new(goals: Vec<Goal>) -> Self {
+        Self { goals, next: 0 }
+    }
+
+    pub fn goals(&self) -> &[Goal] {
+        &self.goals
+    }
+
+    pub fn step(&mut self, events: &GoalEvents, _dt: f64) -> GoalCommand {
+        if events.reached && self.next < self.goals.len() {
+            self.next += 1;
+        }
+        if self.next < self.goals.len() {
+            GoalCommand::Pursue { index: self.next }
+        } else {
+            GoalCommand::Finished
+        }
+    }
+}
+
+// ------------------------------------------------------------------------------------------
+// Path management
+
+/// Input of the path layer for one tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PathEvents<'a> {
+    /// The goal to pursue (its index in the goal list and the goal).
+    pub goal: Option<(usize, &'a Goal)>,
+    /// The node the robot is at or last passed (index into the course's nodes).
+    pub node: usize,
+    /// The edge of the route being travelled has been completed.
+    pub edge_done: bool,
+    /// Localization put the robot at `node`, off the plan: plan again from there.
+    pub relocalized: bool,
+}
+
+/// Output of the path layer.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PathCommand {
+    /// Travel this edge.
+    Traverse(Traversal),
+    /// The goal is reached.
+    GoalReached,
+    /// Nothing to do (no goal).
+    Idle,
+    Failed(PlanError),
+}
+
+/// Path management: a route to the goal and the edge to travel next.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PathManager {
+    graph: Graph,
+    ids: Vec<u32>,
+    goal: Option<usize>,
+    route: Option<Route>,
+    leg: usize,
+    replans: u32,
+}
+
+impl PathManager {
+    pub fn new(course: &Course) -> Self {
+        Self {
+            graph: Graph::from_course(course),
+            ids: course.nodes.iter().map(|n| n.id).collect(),
+            goal: None,
+            route: None,
+            leg: 0,
+            replans: 0,
+        }
+    }
+
+    /// The current route.
+    pub fn route(&self) -> Option<&Route> {
+        self.route.as_ref()
+    }
+
+    /// Plans made after the first one for a goal (re-plans).
+    pub fn replans(&self) -> u32 {
+        self.replans
+    }
+
+    fn plan(&mut self, goal: &Goal, node: usize) -> Result<(), PlanError> {
+        let from = self
+            .ids
+            .get(node)
+            .copied()
+            .ok_or(PlanError::InvalidGraph(format!(
+                "node index {node} is not in the course"
+            )))?;
+        let route = match goal {
+            Goal::Node(id) => self.graph.plan(from, *id)?,
+            Goal::Edge(name) => self.graph.plan_through_edge(from, name)?,
+        };
+        self.route = Some(route);
+        self.leg = 0;
+        Ok(())
+    }
+
+    pub fn step(&mut self, events: &PathEvents<'_>, _dt: f64) -> PathCommand {
+        let Some((index, goal)) = events.goal else {
+            self.goal = None;
+            self.route = None;
+            return PathCommand::Idle;
+        };
+        if self.goal != Some(index) || events.relocalized {
+            if self.goal == Some(index) {
+                self.replans += 1;
+            }
+            self.goal = Some(index);
+            if let Err(e) = self.plan(goal, events.node) {
+                self.route = None;
+                return PathCommand::Failed(e);
+            }
+        } else if events.edge_done {
+            self.leg += 1;
+        }
+        match &self.route {
+            Some(r) if self.leg < r.edges.len() => PathCommand::Traverse(r.edges[self.leg]),
+            Some(_) => PathCommand::GoalReached,
+            None => PathCommand::Idle,
+        }
+    }
+}
+
+// ------------------------------------------------------------------------------------------
+// Transfer management
+
+/// Input of the transfer layer for one tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TransferEvents {
+    /// The edge to travel (from the path layer).
+    pub traversal: Option<Traversal>,
+    /// Heading estimate, world frame, rad (to resolve turns towards an edge).
+    pub heading_rad: f64,
+    /// Status of the motion command running now.
+    pub motion: MotionStatus,
+}
+
+/// Output of the transfer layer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TransferCommand {
+    /// Begin this motion command (command `index` of the edge's queue).
+    Start {
+        index: usize,
+        command: MotionCommand,
+    },
+    /// The running motion command goes on.
+    Continue,
+    /// The queue is done: the robot is at the edge's end node.
+    EdgeDone,
+    /// Nothing to travel.
+    Idle,
+    /// Command `index` of the queue failed.
+    Failed {
+        index: usize,
+        failure: MotionFailure,
+    },
+}
+
+/// Transfer management: the command queue of the edge being travelled.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TransferManager {
+    course: Arc<Course>,
+    traversal: Option<Traversal>,
+    queue: Vec<QueuedCommand>,
+    index: usize,
+    done: bool,
+}
+
+impl TransferManager {
+    pub fn new(course: Arc<Course>) -> Self {
+        Self {
+            course,
+            traversal: None,
+            queue: Vec::new(),
+            index: 0,
+            done: false,
+        }
+    }
+
+    /// Forget the edge being travelled: the next step loads its queue anew.
+    pub fn reset(&mut self) {
+        self.traversal = None;
+        self.queue.clear();
+        self.index = 0;
+        self.done = false;
+    }
+
+    /// The command of the queue running now.
+    pub fn current(&self) -> Option<&QueuedCommand> {
+        self.queue.get(self.index)
+    }
+
+    /// The queue of the edge being travelled.
+    pub fn queue(&self) -> &[QueuedCommand] {
+        &self.queue
+    }
+
+    fn resolve(&self, q: &QueuedCommand, heading: f64) -> MotionCommand {
+        let from = self.traversal.map_or(0, |t| t.from);
+        let action = match q.action {
+            Action::FollowLine => MotionAction::FollowLine,
+            Action::Turn { angle_rad } => MotionAction::Turn { angle_rad },
+            Action::TurnToEdge { edge } => MotionAction::Turn {
+                angle_rad: self
+                    .course
+                    .departure_heading(edge, from)
+                    .map_or(0.0, |h| wrap_angle(h - heading)),
+            },
+            Action::WalkBlind => MotionAction::WalkBlind,
+            Action::SeekLine => MotionAction::SeekLine,
+            Action::StopOnLine => MotionAction::StopOnLine,
+        };
+        MotionCommand {
+            action,
+            until: q.until,
+            max_distance_m: q.max_distance_m,
+            max_time_s: q.max_time_s,
+        }
+    }
+
+    pub fn step(&mut self, events: &TransferEvents, _dt: f64) -> TransferCommand {
+        let Some(t) = events.traversal else {
+            self.traversal = None;
+            self.queue.clear();
+            return TransferCommand::Idle;
+        };
+        if self.traversal != Some(t) {
+            self.traversal = Some(t);
+            self.queue = self.course.queue(t);
+            self.index = 0;
+            self.done = false;
+            return match self.queue.first() {
+                Some(q) => TransferCommand::Start {
+                    index: 0,
+                    command: self.resolve(q, events.heading_rad),
+                },
+                None => {
+                    self.done = true;
+                    TransferCommand::EdgeDone
+                }
+            };
+        }
+        if self.done {
+            return TransferCommand::EdgeDone;
+        }
+        match events.motion {
+            MotionStatus::Done => {
+                self.index += 1;
+                match self.queue.get(self.index) {
+                    Some(q) => TransferCommand::Start {
+                        index: self.index,
+                        command: self.resolve(q, events.heading_rad),
+                    },
+                    None => {
+                        self.done = true;
+                        TransferCommand::EdgeDone
+                    }
+                }
+            }
+            MotionStatus::Failed(failure) => TransferCommand::Failed {
+                index: self.index,
+                failure,
+            },
+            MotionStatus::Running | MotionStatus::Recovering | MotionStatus::Idle => {
+                TransferCommand::Continue
+            }
+        }
+    }
+}
+
+// ------------------------------------------------------------------------------------------
+// Localization
+
+/// A crossroad seen, and the node it was taken for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CrossroadSighting {
+    /// Node index.
+    pub node: usize,
+    /// Whether it is the node the route expected.
+    pub expected: bool,
+}
+
+/// Localization on the topological map, with dead reckoning between nodes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Localization {
+    course: Arc<Course>,
+    node: usize,
+    position: Vector2<f64>,
+    heading: f64,
+    crossroad: Debounce,
+    armed: bool,
+    confirm_s: f64,
+    look_ahead_m: f64,
+    expected_radius_m: f64,
+}
+
+impl Localization {
+    fn new(course: Arc<Course>, node: usize, heading: f64, cfg: &MissionConfig) -> Self {
+        let position = course
+            .nodes
+            .get(node)
+            .map_or(Vector2::zeros(), |n| n.position);
+        Self {
+            course,
+            node,
+            position,
+            heading,
+            crossroad: Debounce::default(),
+            armed: true,
+            confirm_s: cfg.motion.crossroad_confirm_s,
+            look_ahead_m: cfg.look_ahead_m,
+            expected_radius_m: cfg.expected_radius_m,
+        }
+    }
+
+    /// The node the robot is at or last passed (index).
+    pub fn node(&self) -> usize {
+        self.node
+    }
+
+    /// Dead-reckoned position, world frame, m.
+    pub fn position(&self) -> Vector2<f64> {
+        self.position
+    }
+
+    /// Heading estimate, world frame, rad.
+    pub fn heading(&self) -> f64 {
+        self.heading
+    }
+
+    fn dead_reckon(&mut self, p: &Perception) {
+        let (s, c) = self.heading.sin_cos();
+        self.position += Vector2::new(c * p.moved.x - s * p.moved.y, s * p.moved.x + c * p.moved.y);
+        self.heading = wrap_angle(self.heading + p.turned_rad);
+    }
+
+    /// Snap to a node (position = node position).
+    fn arrive(&mut self, node: usize, heading: Option<f64>) {
+        self.node = node;
+        if let Some(n) = self.course.nodes.get(node) {
+            self.position = n.position;
+        }
+        if let Some(h) = heading {
+            self.heading = h;
+        }
+    }
+
+    /// Update with one tick's view; a newly confirmed crossroad (while `counting`) is
+    /// identified, with `expected` the node the route expects, and the position snaps to it.
+    fn step(
+        &mut self,
+        p: &Perception,
+        dt: f64,
+        counting: bool,
+        expected: Option<usize>,
+    ) -> Option<CrossroadSighting> {
+        self.crossroad.update(p.crossroad, dt);
+        if self.crossroad.off_s >= self.confirm_s {
+            self.armed = true;
+        }
+        if !(counting && self.armed && self.crossroad.on_s >= self.confirm_s) {
+            return None;
+        }
+        self.armed = false;
+        let ahead = self.position
+            + Vector2::new(self.heading.cos(), self.heading.sin()) * self.look_ahead_m;
+        let dist = |n: usize| (self.course.nodes[n].position - ahead).norm();
+        let node = match expected {
+            Some(e) if dist(e) <= self.expected_radius_m => e,
+            _ => (0..self.course.nodes.len())
+                .filter(|&n| self.course.is_crossroad(n))
+                .min_by(|&a, &b| dist(a).total_cmp(&dist(b)))?,
+        };
+        self.node = node;
+        // The crossroad is seen ahead: the body is the look-ahead short of it.
+        self.position = self.course.nodes[node].position
+            - Vector2::new(self.heading.cos(), self.heading.sin()) * self.look_ahead_m;
+        Some(CrossroadSighting {
+            node,
+            expected: Some(node) == expected,
+        })
+    }
+}
+
+// ------------------------------------------------------------------------------------------
+// The mission
+
+/// Parameters of the mission.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MissionConfig {
+    pub motion: MotionConfig,
+    /// Where the body centre is when a crossroad is confirmed: this far short of it, m (the
+    /// middle of the camera's footprint, 0.18–0.48 m ahead, SPEC §3).
+    pub look_ahead_m: f64,
+    /// A crossroad seen within this distance of the expected node is that node, m.
+    pub expected_radius_m: f64,
+    /// Initial heading, world frame, rad; `None`: facing along the first edge of the route
+    /// (the robot is placed on the start plate on the line).
+    pub initial_heading_rad: Option<f64>,
+    /// Ticks of cascading layer changes allowed within one tick (a zero-angle turn completes
+    /// at once, an edge completes and the next begins …).
+    pub max_cascade: u32,
+}
+
+impl Default for MissionConfig {
+    fn default() -> Self {
+        Self {
+            motion: MotionConfig::default(),
+            look_ahead_m: 0.4,
+            expected_radius_m: 1.0,
+            initial_heading_rad: None,
+            max_cascade: 16,
+        }
+    }
+}
+
+/// Why a mission stopped before its last goal.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum MissionFailure {
+    #[error("no route to goal {goal:?}: {error}")]
+    Plan { goal: Goal, error: PlanError },
+    #[error("edge `{edge}`, command {index}: {failure}")]
+    Motion {
+        edge: String,
+        index: usize,
+        failure: MotionFailure,
+    },
+    #[error("the start node {0} is not in the course")]
+    UnknownStart(u32),
+    #[error("the mission's layers did not settle within one tick")]
+    NoProgress,
+    #[error("invalid configuration: {0}")]
+    Config(String),
+}
+
+/// Where the mission is.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MissionStatus {
+    Running {
+        /// Index of the goal pursued.
+        goal: usize,
+        /// The edge travelled and the index of its command running now.
+        traversal: Option<Traversal>,
+        command: usize,
+    },
+    /// All goals reached; the robot stands.
+    Finished,
+    /// Stopped for a reason; the robot stands.
+    Stopped(MissionFailure),
+}
+
+/// The mission's output for one tick.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MissionOutput {
+    pub gait: GaitCommand,
+    pub status: MissionStatus,
+    /// A crossroad was identified this tick.
+    pub crossroad: Option<CrossroadSighting>,
+}
+
+/// All the layers together: initialization (goal list in, run) and, per tick, goal → path →
+/// transfer → motion management with localization.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mission {
+    course: Arc<Course>,
+    cfg: MissionConfig,
+    goals: GoalManager,
+    path: PathManager,
+    transfer: TransferManager,
+    motion: MotionManager,
+    localization: Localization,
+    goal: GoalCommand,
+    traversal: Option<Traversal>,
+    command_index: usize,
+    /// A re-plan at a crossroad first walks onto the node.
+    approaching: bool,
+    relocalizations: u32,
+    stopped: Option<MissionStatus>,
+}
+
+impl Mission {
+    /// A mission from node id `start` over `goals`, in the given order.
+    pub fn new(
+        course: Arc<Course>,
+        start: u32,
+        goals: Vec<Goal>,
+        cfg: MissionConfig,
+    ) -> Result<Mission, MissionFailure> {
+        let node = course
+            .node_index(start)
+            .ok_or(MissionFailure::UnknownStart(start))?;
+        let motion =
+            MotionManager::new(cfg.motion).map_err(|e| MissionFailure::Config(e.to_string()))?;
+        let mut path = PathManager::new(&course);
+        let mut goal_mgr = GoalManager::new(goals);
+        // Plan the first goal now, so that an unreachable goal is reported before the run and
+        // the initial heading can face the first edge.
+        let goal = goal_mgr.step(&GoalEvents::default(), 0.0);
+        let mut heading = cfg.initial_heading_rad.unwrap_or(0.0);
+        if let GoalCommand::Pursue { index } = goal {
+            let g = &goal_mgr.goals()[index];
+            match path.step(
+                &PathEvents {
+                    goal: Some((index, g)),
+                    node,
+                    edge_done: false,
+                    relocalized: false,
+                },
+                0.0,
+            ) {
+                PathCommand::Failed(error) => {
+                    return Err(MissionFailure::Plan {
+                        goal: g.clone(),
+                        error,
+                    });
+                }
+                PathCommand::Traverse(t) if cfg.initial_heading_rad.is_none() => {
+                    heading = course.departure_heading(t.edge, t.from).unwrap_or(0.0);
+                }
+                _ => {}
+            }
+        }
+        let localization = Localization::new(course.clone(), node, heading, &cfg);
+        Ok(Mission {
+            transfer: TransferManager::new(course.clone()),
+            course,
+            cfg,
+            goals: goal_mgr,
+            path,
+            motion,
+            localization,
+            goal,
+            traversal: None,
+            command_index: 0,
+            approaching: false,
+            relocalizations: 0,
+            stopped: None,
+        })
+    }
+
+    pub fn course(&self) -> &Course {
+        &self.course
+    }
+
+    pub fn localization(&self) -> &Localization {
+        &self.localization
+    }
+
+    pub fn route(&self) -> Option<&Route> {
+        self.path.route()
+    }
+
+    pub fn replans(&self) -> u32 {
+        self.path.replans()
+    }
+
+    /// Crossroads that put the robot somewhere the route did not expect.
+    pub fn relocalizations(&self) -> u32 {
+        self.relocalizations
+    }
+
+    /// The motion command running now.
+    pub fn motion_command(&self) -> &MotionCommand {
+        self.motion.command()
+    }
+
+    fn stop(&mut self, failure: MissionFailure) -> MissionOutput {
+        let status = MissionStatus::Stopped(failure);
+        self.stopped = Some(status.clone());
+        MissionOutput {
+            gait: GaitCommand::STOP,
+            status,
+            crossroad: None,
+        }
+    }
+
+    fn edge_name(&self) -> String {
+        self.traversal
+            .and_then(|t| self.course.edges.get(t.edge))
+            .map_or_else(String::new, |e| e.name.clone())
+    }
+
+    /// One tick.
+    pub fn step(&mut self, p: &Perception, dt: f64) -> MissionOutput {
+        if let Some(status) = &self.stopped {
+            return MissionOutput {
+                gait: GaitCommand::STOP,
+                status: status.clone(),
+                crossroad: None,
+            };
+        }
+        self.localization.dead_reckon(p);
+        let mut out = self.motion.step(p, dt);
+
+        // Localization: a crossroad seen while following the line.
+        let expected = self.traversal.filter(|_| {
+            self.motion.command().until == Some(StopCriterion::Crossroad) && !self.approaching
+        });
+        let sighting = self.localization.step(
+            p,
+            dt,
+            self.motion.is_following()
+                || out.status == MotionStatus::Done
+                    && self.motion.command().action == MotionAction::FollowLine,
+            expected.map(|t| t.to),
+        );
+        let mut relocalized = false;
+        if let Some(s) = sighting
+            && !s.expected
+        {
+            // Off the plan: walk onto the node, then re-plan from it.
+            relocalized = true;
+            self.relocalizations += 1;
+            self.approaching = true;
+            self.transfer.reset();
+            self.motion.start(MotionCommand::new(
+                MotionAction::FollowLine,
+                Some(StopCriterion::DistanceM(CROSSROAD_APPROACH_M)),
+            ));
+            out = self.motion.step(
+                &Perception {
+                    moved: Vector2::zeros(),
+                    turned_rad: 0.0,
+                    ..*p
+                },
+                0.0,
+            );
+        }
+
+        let mut edge_done = false;
+        for _ in 0..self.cfg.max_cascade {
+            if self.approaching {
+                match out.status {
+                    MotionStatus::Done => {
+                        self.approaching = false;
+                        self.localization.arrive(self.localization.node(), None);
+                        relocalized = true;
+                    }
+                    MotionStatus::Failed(failure) => {
+                        return self.stop(MissionFailure::Motion {
+                            edge: self.edge_name(),
+                            index: self.command_index,
+                            failure,
+                        });
+                    }
+                    _ => {
+                        return MissionOutput {
+                            gait: out.gait,
+                            status: self.running_status(),
+                            crossroad: sighting,
+                        };
+                    }
+                }
+            }
+            // Goal and path layers.
+            let path_cmd = loop {
+                let goal = match self.goal {
+                    GoalCommand::Pursue { index } => Some((index, &self.goals.goals()[index])),
+                    GoalCommand::Finished => None,
+                };
+                let cmd = self.path.step(
+                    &PathEvents {
+                        goal,
+                        node: self.localization.node(),
+                        edge_done,
+                        relocalized,
+                    },
+                    dt,
+                );
+                edge_done = false;
+                relocalized = false;
+                match cmd {
+                    PathCommand::GoalReached => {
+                        self.goal = self.goals.step(&GoalEvents { reached: true }, dt);
+                        if self.goal == GoalCommand::Finished {
+                            self.stopped = Some(MissionStatus::Finished);
+                            return MissionOutput {
+                                gait: GaitCommand::STOP,
+                                status: MissionStatus::Finished,
+                                crossroad: sighting,
+                            };
+                        }
+                    }
+                    other => break other,
+                }
+            };
+            let traversal = match path_cmd {
+                PathCommand::Traverse(t) => Some(t),
+                PathCommand::Failed(error) => {
+                    let goal = match self.goal {
+                        GoalCommand::Pursue { index } => self.goals.goals()[index].clone(),
+                        GoalCommand::Finished => Goal::Node(0),
+                    };
+                    return self.stop(MissionFailure::Plan { goal, error });
+                }
+                PathCommand::Idle | PathCommand::GoalReached => None,
+            };
+            let t_cmd = self.transfer.step(
+                &TransferEvents {
+                    traversal,
+                    heading_rad: self.localization.heading(),
+                    motion: out.status,
+                },
+                dt,
+            );
+            self.traversal = traversal;
+            match t_cmd {
+                TransferCommand::Start { index, command } => {
+                    self.command_index = index;
+                    self.motion.start(command);
+                    // The new command acts this tick (no time passes).
+                    out = self.motion.step(
+                        &Perception {
+                            moved: Vector2::zeros(),
+                            turned_rad: 0.0,
+                            ..*p
+                        },
+                        0.0,
+                    );
+                    if matches!(out.status, MotionStatus::Running | MotionStatus::Recovering) {
+                        return MissionOutput {
+                            gait: out.gait,
+                            status: self.running_status(),
+                            crossroad: sighting,
+                        };
+                    }
+                }
+                TransferCommand::Continue => {
+                    return MissionOutput {
+                        gait: out.gait,
+                        status: self.running_status(),
+                        crossroad: sighting,
+                    };
+                }
+                TransferCommand::EdgeDone => {
+                    if let Some(t) = traversal {
+                        let heading = self.arrival_heading(t);
+                        self.localization.arrive(t.to, heading);
+                    }
+                    self.transfer.reset();
+                    edge_done = true;
+                    out.status = MotionStatus::Idle;
+                }
+                TransferCommand::Idle => {
+                    return MissionOutput {
+                        gait: GaitCommand::STOP,
+                        status: self.running_status(),
+                        crossroad: sighting,
+                    };
+                }
+                TransferCommand::Failed { index, failure } => {
+                    return self.stop(MissionFailure::Motion {
+                        edge: self.edge_name(),
+                        index,
+                        failure,
+                    });
+                }
+            }
+        }
+        self.stop(MissionFailure::NoProgress)
+    }
+
+    /// The heading on arriving: the tape's tangent when the edge ended following its line,
+    /// else the dead-reckoned heading.
+    fn arrival_heading(&self, t: Traversal) -> Option<f64> {
+        let e = self.course.edges.get(t.edge)?;
+        let followed = self.motion.command().action == MotionAction::FollowLine;
+        if e.tape.is_some() && e.kind != EdgeKind::OffLine && followed {
+            self.course.arrival_heading(t.edge, t.to)
+        } else {
+            None
+        }
+    }
+
+    fn running_status(&self) -> MissionStatus {
+        match self.goal {
+            GoalCommand::Pursue { index } => MissionStatus::Running {
+                goal: index,
+                traversal: self.traversal,
+                command: self.command_index,
+            },
+            GoalCommand::Finished => MissionStatus::Finished,
+        }
+    }
+}

@@ -1,0 +1,194 @@
+//! Transfer commands: how the robot moves along one edge (seed §14.5).
+//!
+//! Each edge of the course carries a *command queue*: actions (follow the line, turn, walk
+//! blind, seek the line, stop on the line), each with its *command data*, the stop criterion
+//! that ends it (distance travelled, line lost, line found, time, crossroad seen). The queue is
+//! data in the course file (`[[edges.commands]]`, and `[[edges.reverse_commands]]` for the
+//! other direction of a two-way edge); an edge without one gets the [default
+//! queue](default_queue).
+//!
+//! Signs and units: angles in rad, counter-clockwise (left) positive seen from above; distances
+//! in m, times in s.
+
+use serde::{Deserialize, Serialize};
+
+/// The stop criterion of a command (the seed's "command data", §14.5).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum StopCriterion {
+    /// Distance travelled forward since the command began, m.
+    DistanceM(f64),
+    /// Time since the command began, s.
+    TimeS(f64),
+    /// The line is no longer seen (e.g. its end at a dead end).
+    LineLost,
+    /// The line is seen.
+    LineFound,
+    /// A crossroad comes into view (one that was not already in view when the command began).
+    Crossroad,
+}
+
+/// The kind of a command in the course file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ActionKind {
+    FollowLine,
+    Turn,
+    TurnToEdge,
+    WalkBlind,
+    SeekLine,
+    StopOnLine,
+}
+
+/// One command as written in the course file (validated into [`QueuedCommand`] on load).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CommandConfig {
+    pub action: ActionKind,
+    /// Stop criterion; required for `follow_line` and `walk_blind`, `line_found` by default for
+    /// `seek_line`, not allowed for the turns and `stop_on_line` (they end by themselves).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub until: Option<StopCriterion>,
+    /// `turn`: angle to turn, rad (positive left).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub angle_rad: Option<f64>,
+    /// `turn_to_edge`: name of the edge to face; it must touch the node the queue starts at.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub edge: Option<String>,
+    /// Failure bound: the command fails if its criterion is not met within this distance, m.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_distance_m: Option<f64>,
+    /// Failure bound: the command fails if its criterion is not met within this time, s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_time_s: Option<f64>,
+}
+
+/// What a queued command does.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Action {
+    /// Track the line with the line-tracking controller.
+    FollowLine,
+    /// Turn on the spot by this angle, rad (positive left).
+    Turn { angle_rad: f64 },
+    /// Turn on the spot to face the departure direction of an edge (index into
+    /// [`Course::edges`](crate::Course::edges)) at the node the robot is at; the angle is worked
+    /// out from the heading estimate when the command begins.
+    TurnToEdge { edge: usize },
+    /// Walk straight ahead ignoring the line.
+    WalkBlind,
+    /// Walk straight ahead looking for the line.
+    SeekLine,
+    /// Walk onto the line just found (its nearest point under the body centre), then stop.
+    StopOnLine,
+}
+
+/// A validated command of an edge's queue.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QueuedCommand {
+    pub action: Action,
+    pub until: Option<StopCriterion>,
+    pub max_distance_m: Option<f64>,
+    pub max_time_s: Option<f64>,
+}
+
+impl QueuedCommand {
+    pub fn new(action: Action, until: Option<StopCriterion>) -> Self {
+        Self {
+            action,
+            until,
+            max_distance_m: None,
+            max_time_s: None,
+        }
+    }
+
+    pub fn with_max_distance(mut self, m: f64) -> Self {
+        self.max_distance_m = Some(m);
+        self
+    }
+}
+
+/// How far past a crossroad's first sighting the robot keeps following the line before the
+/// node counts as reached, m. The camera sees the floor 0.18–0.48 m ahead of the body centre
+/// (SPEC §3), so a junction is first seen about 0.45 m ahead once the debounce has passed; the
+/// default walks the body centre close to the node, where a turn onto the next edge starts on
+/// the line. The seed does not say how the approach is done.
+pub const CROSSROAD_APPROACH_M: f64 = 0.35;
+
+/// A blind walk onto a node that has tape stops this far short of it and then seeks the line,
+/// m (the camera sees the line before the body is over it).
+pub const SEEK_MARGIN_M: f64 = 0.3;
+
+/// Distance over which a default seek looks for the line, m.
+pub const SEEK_DISTANCE_M: f64 = 0.6;
+
+/// What the robot can observe at the end of an edge, from the number of tapes that meet there.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EdgeEnd {
+    /// Three or more tapes: the vision reports a crossroad.
+    Crossroad,
+    /// One tape: the line ends (a dead end).
+    LineEnd,
+    /// Two tapes meet in line: nothing to see; the node is reached by distance.
+    PassThrough,
+    /// No tape at the node.
+    Untaped,
+}
+
+/// The default queue of an edge traversal without a queue in the course file (a choice where
+/// the seed only gives the example 4 → 13 and "move forward until a crossroad is reached"):
+///
+/// * a taped edge: turn to face the edge, then follow the line until the end node is observed —
+///   a crossroad (then [`CROSSROAD_APPROACH_M`] more along the line), the line's end at a dead
+///   end, or, where two tapes meet in line, the edge's length; the first follow fails if the
+///   criterion is not met within 1.3 × the length + 1 m (the robot is then lost);
+/// * an edge without tape: turn to face the far node, walk blind the straight distance; when the
+///   end node has tape, stop [`SEEK_MARGIN_M`] short, seek the line for [`SEEK_DISTANCE_M`] and
+///   stop on it.
+pub fn default_queue(
+    edge: usize,
+    taped: bool,
+    length_m: f64,
+    straight_m: f64,
+    end: EdgeEnd,
+) -> Vec<QueuedCommand> {
+    let mut q = vec![QueuedCommand::new(Action::TurnToEdge { edge }, None)];
+    let bound = 1.3 * length_m + 1.0;
+    if taped {
+        match end {
+            EdgeEnd::Crossroad => {
+                q.push(
+                    QueuedCommand::new(Action::FollowLine, Some(StopCriterion::Crossroad))
+                        .with_max_distance(bound),
+                );
+                q.push(QueuedCommand::new(
+                    Action::FollowLine,
+                    Some(StopCriterion::DistanceM(CROSSROAD_APPROACH_M)),
+                ));
+            }
+            EdgeEnd::LineEnd => q.push(
+                QueuedCommand::new(Action::FollowLine, Some(StopCriterion::LineLost))
+                    .with_max_distance(bound),
+            ),
+            EdgeEnd::PassThrough | EdgeEnd::Untaped => q.push(QueuedCommand::new(
+                Action::FollowLine,
+                Some(StopCriterion::DistanceM(length_m)),
+            )),
+        }
+    } else if end == EdgeEnd::Untaped || straight_m <= SEEK_MARGIN_M {
+        q.push(QueuedCommand::new(
+            Action::WalkBlind,
+            Some(StopCriterion::DistanceM(straight_m)),
+        ));
+    } else {
+        q.push(QueuedCommand::new(
+            Action::WalkBlind,
+            Some(StopCriterion::DistanceM(straight_m - SEEK_MARGIN_M)),
+        ));
+        q.push(
+            QueuedCommand::new(Action::SeekLine, Some(StopCriterion::LineFound))
+                .with_max_distance(SEEK_DISTANCE_M),
+        );
+        q.push(QueuedCommand::new(Action::StopOnLine, None));
+    }
+    q
+}

@@ -1,0 +1,769 @@
+//! The mission layers on event sequences: motion management (line lost and found, lost for
+//! good, stop criteria), transfer management (the seed's 4 → 13 queue, default queues), goal
+//! and path management, and whole missions with relocalization and re-planning.
+
+use std::f64::consts::{FRAC_PI_2, PI};
+use std::sync::Arc;
+
+use hexapod_kinematics::GaitCommand;
+use hexapod_kinematics::nalgebra::Vector2;
+use hexapod_nav::mission::{
+    GoalCommand, GoalEvents, GoalManager, MissionFailure, PathCommand, PathEvents, PathManager,
+    TransferCommand, TransferEvents, TransferManager,
+};
+use hexapod_nav::motion::{LinePoints, MotionAction, MotionFailure};
+use hexapod_nav::{
+    Course, Goal, Mission, MissionConfig, MissionStatus, MotionCommand, MotionConfig,
+    MotionManager, MotionStatus, Perception, StopCriterion, Traversal,
+};
+
+const DT: f64 = 0.02;
+/// Gait cycle of the ideal walking model that turns gait commands into odometry, s.
+const CYCLE_S: f64 = 0.5;
+
+fn on_line() -> Option<LinePoints> {
+    Some(LinePoints {
+        near: Vector2::new(0.18, 0.0),
+        far: Vector2::new(0.48, 0.0),
+    })
+}
+
+/// Odometry of one tick walking per `g`: v per cycle in direction φ, θ per step, two steps
+/// per cycle.
+fn odometry(g: &GaitCommand) -> (Vector2<f64>, f64) {
+    let speed = g.step_length / CYCLE_S;
+    (
+        Vector2::new(g.direction.cos(), g.direction.sin()) * speed * DT,
+        2.0 * g.rotation / CYCLE_S * DT,
+    )
+}
+
+fn perception(line: Option<LinePoints>, crossroad: bool, g: &GaitCommand) -> Perception {
+    let (moved, turned_rad) = odometry(g);
+    Perception {
+        line,
+        crossroad,
+        moved,
+        turned_rad,
+    }
+}
+
+fn motion() -> MotionManager {
+    MotionManager::new(MotionConfig::default()).unwrap()
+}
+
+// ---------------------------------------------------------------------------------------
+// Motion management
+
+#[test]
+fn line_lost_and_found_again() {
+    let mut m = motion();
+    m.start(MotionCommand::new(
+        MotionAction::FollowLine,
+        Some(StopCriterion::DistanceM(1.0)),
+    ));
+    let mut g = GaitCommand::STOP;
+    let mut statuses = Vec::new();
+    let mut backed = false;
+    let mut forward = 0.0;
+    for tick in 0..2000 {
+        // The line vanishes for 0.1 s at 0.2 m (bridged), and for 0.8 s at 0.5 m (searched).
+        let t = tick as f64 * DT;
+        let line = if (1.0..1.1).contains(&t) || (2.5..3.3).contains(&t) {
+            None
+        } else {
+            on_line()
+        };
+        let p = perception(line, false, &g);
+        forward += p.moved.x;
+        let out = m.step(&p, DT);
+        g = out.gait;
+        if out.status == MotionStatus::Recovering && g.step_length > 0.0 {
+            // Walking back first.
+            assert!((g.direction - PI).abs() < 1e-12);
+            backed = true;
+        }
+        if statuses.last() != Some(&out.status) {
+            statuses.push(out.status);
+        }
+        if out.status == MotionStatus::Done {
+            break;
+        }
+    }
+    // The short drop-out never left Running; the long one started one search, which the line
+    // ended; then the distance criterion (forward, net of the walk back) ended the command.
+    assert_eq!(
+        statuses,
+        [
+            MotionStatus::Running,
+            MotionStatus::Recovering,
+            MotionStatus::Running,
+            MotionStatus::Done
+        ]
+    );
+    assert!(backed);
+    assert!((forward - 1.0).abs() < 0.01, "{forward}");
+    assert_eq!(g, GaitCommand::STOP);
+}
+
+#[test]
+fn line_lost_for_good_ends_in_a_clean_stop_with_a_reason() {
+    let cfg = MotionConfig::default();
+    let mut m = MotionManager::new(cfg).unwrap();
+    m.start(MotionCommand::new(
+        MotionAction::FollowLine,
+        Some(StopCriterion::Crossroad),
+    ));
+    let mut g = GaitCommand::STOP;
+    let (mut heading, mut back, mut min_h, mut max_h) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    let mut last = None;
+    for tick in 0..5000 {
+        // Line seen for 1 s, then never again.
+        let line = if tick < 50 { on_line() } else { None };
+        let p = perception(line, false, &g);
+        heading += p.turned_rad;
+        if p.moved.x < 0.0 {
+            back -= p.moved.x;
+        }
+        min_h = min_h.min(heading);
+        max_h = max_h.max(heading);
+        let out = m.step(&p, DT);
+        g = out.gait;
+        if let MotionStatus::Failed(f) = out.status {
+            last = Some((tick, f, out.gait));
+            break;
+        }
+    }
+    let (tick, failure, gait) = last.expect("the search ends");
+    // Bounded: walked back 0.15 m, turned ±45° and back to the start heading, within ~10 s.
+    assert!(tick < 500, "{tick}");
+    assert!(matches!(failure, MotionFailure::LineLost { .. }));
+    assert!(failure.to_string().contains("line was lost"));
+    assert!((back - cfg.backtrack_m).abs() < 0.01, "{back}");
+    let a = cfg.search_angle_rad;
+    assert!(max_h <= a + 0.02 && max_h >= a - 0.03, "{max_h}");
+    assert!(min_h >= -a - 0.02 && min_h <= -a + 0.03, "{min_h}");
+    assert!(heading.abs() < 0.03, "{heading}");
+    assert_eq!(gait, GaitCommand::STOP);
+    // Stays stopped.
+    let out = m.step(&perception(None, false, &g), DT);
+    assert_eq!(out.gait, GaitCommand::STOP);
+    assert!(matches!(out.status, MotionStatus::Failed(_)));
+}
+
+#[test]
+fn line_lost_is_a_criterion_at_a_dead_end() {
+    let mut m = motion();
+    m.start(MotionCommand::new(
+        MotionAction::FollowLine,
+        Some(StopCriterion::LineLost),
+    ));
+    let mut g = GaitCommand::STOP;
+    let mut done_at = None;
+    for tick in 0..200 {
+        let line = if tick < 40 { on_line() } else { None };
+        let out = m.step(&perception(line, false, &g), DT);
+        g = out.gait;
+        assert_ne!(out.status, MotionStatus::Recovering);
+        if out.status == MotionStatus::Done {
+            done_at = Some(tick);
+            break;
+        }
+    }
+    // Lost once unseen for line_lost_s = 0.3 s.
+    assert_eq!(done_at, Some(40 + 14));
+}
+
+#[test]
+fn crossroad_criterion_ignores_the_crossroad_being_left() {
+    let mut m = motion();
+    m.start(MotionCommand::new(
+        MotionAction::FollowLine,
+        Some(StopCriterion::Crossroad),
+    ));
+    let mut g = GaitCommand::STOP;
+    // In view for the first 0.5 s (the node just left), then clear, then a new one at 2 s.
+    let mut done_at = None;
+    for tick in 0..300 {
+        let t = tick as f64 * DT;
+        let crossroad = !(0.5..2.0).contains(&t);
+        let out = m.step(&perception(on_line(), crossroad, &g), DT);
+        g = out.gait;
+        if out.status == MotionStatus::Done {
+            done_at = Some(t);
+            break;
+        }
+    }
+    let t = done_at.unwrap();
+    assert!((2.1..2.2).contains(&t), "{t}");
+}
+
+#[test]
+fn an_unexpected_crossroad_does_not_end_a_distance_command() {
+    let mut m = motion();
+    m.start(MotionCommand::new(
+        MotionAction::FollowLine,
+        Some(StopCriterion::DistanceM(0.5)),
+    ));
+    let mut g = GaitCommand::STOP;
+    let mut travelled = 0.0;
+    loop {
+        let p = perception(on_line(), true, &g);
+        travelled += p.moved.x;
+        let out = m.step(&p, DT);
+        g = out.gait;
+        if out.status == MotionStatus::Done {
+            break;
+        }
+        assert_eq!(out.status, MotionStatus::Running);
+    }
+    assert!((travelled - 0.5).abs() < 0.01);
+}
+
+#[test]
+fn turn_walk_seek_and_stop_on_the_line() {
+    let mut m = motion();
+    // Turn 70° right.
+    m.start(MotionCommand::new(
+        MotionAction::Turn {
+            angle_rad: -70f64.to_radians(),
+        },
+        None,
+    ));
+    let (mut g, mut turned) = (GaitCommand::STOP, 0.0);
+    loop {
+        let p = perception(None, false, &g);
+        turned += p.turned_rad;
+        let out = m.step(&p, DT);
+        g = out.gait;
+        assert!(g.rotation <= 0.0 && g.step_length == 0.0);
+        if out.status == MotionStatus::Done {
+            break;
+        }
+    }
+    assert!((turned + 70f64.to_radians()).abs() < 0.03, "{turned}");
+
+    // Seek the line for at most 0.5 m; it shows up after 0.3 m.
+    let mut seek = MotionCommand::new(MotionAction::SeekLine, Some(StopCriterion::LineFound));
+    seek.max_distance_m = Some(0.5);
+    m.start(seek);
+    let mut s = 0.0;
+    let crossing = LinePoints {
+        near: Vector2::new(0.25, -0.13),
+        far: Vector2::new(0.35, 0.13),
+    };
+    loop {
+        let line = (s >= 0.3).then_some(crossing);
+        let p = perception(line, false, &g);
+        s += p.moved.x;
+        let out = m.step(&p, DT);
+        g = out.gait;
+        if out.status == MotionStatus::Done {
+            break;
+        }
+        assert_eq!(out.status, MotionStatus::Running);
+    }
+    assert!((0.3..0.36).contains(&s), "{s}");
+
+    // Stop on it: the closest point of the line through P1, P2 to the body centre.
+    m.start(MotionCommand::new(MotionAction::StopOnLine, None));
+    let mut at = Vector2::zeros();
+    loop {
+        let p = perception(None, false, &g);
+        at += p.moved;
+        let out = m.step(&p, DT);
+        g = out.gait;
+        if out.status == MotionStatus::Done {
+            break;
+        }
+    }
+    // Independent: distance from the origin to the line through the two points.
+    let d = crossing.far - crossing.near;
+    let dist = (crossing.near.x * d.y - crossing.near.y * d.x).abs() / d.norm();
+    assert!((at.norm() - dist).abs() < 0.011, "{} vs {dist}", at.norm());
+    let cross = (at - crossing.near).perp(&d).abs() / d.norm();
+    assert!(cross < 0.011, "{cross}");
+
+    // A seek that finds nothing within its bound fails.
+    m.start(seek);
+    let mut failure = None;
+    for _ in 0..1000 {
+        let out = m.step(&perception(None, false, &g), DT);
+        g = out.gait;
+        if let MotionStatus::Failed(f) = out.status {
+            failure = Some(f);
+            break;
+        }
+    }
+    assert!(matches!(
+        failure,
+        Some(MotionFailure::BoundReached {
+            criterion: Some(StopCriterion::LineFound),
+            ..
+        })
+    ));
+    // Stopping on a line with none in view fails at once.
+    m.start(MotionCommand::new(MotionAction::StopOnLine, None));
+    let out = m.step(&perception(None, false, &g), DT);
+    assert_eq!(
+        out.status,
+        MotionStatus::Failed(MotionFailure::NoLineToStopOn)
+    );
+}
+
+#[test]
+fn invalid_perception_stops_without_panicking() {
+    let mut m = motion();
+    m.start(MotionCommand::new(MotionAction::WalkBlind, None));
+    let mut p = perception(None, false, &GaitCommand::STOP);
+    p.moved.x = f64::NAN;
+    let out = m.step(&p, DT);
+    assert_eq!(out.gait, GaitCommand::STOP);
+    assert!(matches!(
+        out.status,
+        MotionStatus::Failed(MotionFailure::InvalidInput(_))
+    ));
+}
+
+// ---------------------------------------------------------------------------------------
+// Transfer management
+
+fn traversal(c: &Course, edge: &str, from: u32, to: u32) -> Traversal {
+    Traversal {
+        edge: c.edge_index(edge).unwrap(),
+        from: c.node_index(from).unwrap(),
+        to: c.node_index(to).unwrap(),
+    }
+}
+
+/// Run a transfer to its end, every motion command completing at once.
+fn queue_of(tm: &mut TransferManager, t: Traversal, heading: f64) -> Vec<MotionCommand> {
+    let mut out = Vec::new();
+    let mut status = MotionStatus::Idle;
+    for _ in 0..20 {
+        let cmd = tm.step(
+            &TransferEvents {
+                traversal: Some(t),
+                heading_rad: heading,
+                motion: status,
+            },
+            DT,
+        );
+        match cmd {
+            TransferCommand::Start { command, .. } => {
+                out.push(command);
+                status = MotionStatus::Done;
+            }
+            TransferCommand::EdgeDone => return out,
+            other => panic!("{other:?}"),
+        }
+    }
+    panic!("the queue did not end");
+}
+
+#[test]
+fn the_seeds_4_to_13_queue() {
+    let c = Arc::new(Course::seed());
+    let mut tm = TransferManager::new(c.clone());
+    let y = traversal(&c, "Y", 4, 13);
+    // Arriving at 4 along D.
+    let d = c.edge_index("D").unwrap();
+    let heading = c.arrival_heading(d, c.node_index(4).unwrap()).unwrap();
+    let q = queue_of(&mut tm, y, heading);
+    let f = c.edge_index("F").unwrap();
+    let face_f = c.departure_heading(f, c.node_index(4).unwrap()).unwrap();
+    // F leaves 4 at 225° (the course file's reconstruction).
+    assert!(
+        (face_f.to_degrees() + 135.0).abs() < 1.0,
+        "{}",
+        face_f.to_degrees()
+    );
+    let want_turn = hexapod_nav::course::wrap_angle(face_f - heading);
+    let kinds: Vec<MotionAction> = q.iter().map(|m| m.action).collect();
+    assert_eq!(
+        kinds,
+        [
+            MotionAction::Turn {
+                angle_rad: want_turn
+            },
+            MotionAction::FollowLine,
+            MotionAction::Turn {
+                angle_rad: -1.22173
+            },
+            MotionAction::WalkBlind,
+            MotionAction::SeekLine,
+            MotionAction::StopOnLine,
+        ]
+    );
+    assert_eq!(q[1].until, Some(StopCriterion::DistanceM(0.5)));
+    assert_eq!(q[3].until, Some(StopCriterion::DistanceM(0.5)));
+    assert_eq!(q[4].until, Some(StopCriterion::LineFound));
+    assert_eq!(q[4].max_distance_m, Some(0.5));
+}
+
+#[test]
+fn default_queues_follow_the_line_to_what_the_end_node_shows() {
+    let c = Arc::new(Course::seed());
+    let mut tm = TransferManager::new(c.clone());
+    // B: 1 → 2, a crossroad: follow until a crossroad, then the approach.
+    let q = queue_of(&mut tm, traversal(&c, "B", 1, 2), FRAC_PI_2);
+    assert_eq!(q.len(), 3);
+    assert_eq!(q[1].action, MotionAction::FollowLine);
+    assert_eq!(q[1].until, Some(StopCriterion::Crossroad));
+    assert_eq!(q[2].until, Some(StopCriterion::DistanceM(0.35)));
+    // G: 3 → 14, a dead end: follow until the line ends.
+    let q = queue_of(&mut tm, traversal(&c, "G", 3, 14), PI);
+    assert_eq!(q[1].until, Some(StopCriterion::LineLost));
+    // C: 1 → 3, two tapes meet in line at 3: follow the edge's length.
+    let q = queue_of(&mut tm, traversal(&c, "C", 1, 3), PI);
+    assert_eq!(q[1].until, Some(StopCriterion::DistanceM(2.3)));
+    // T (off the line) 4 → 14: walk blind, seek the line near 14, stop on it.
+    let q = queue_of(&mut tm, traversal(&c, "T", 4, 14), -FRAC_PI_2);
+    let kinds: Vec<MotionAction> = q.iter().skip(1).map(|m| m.action).collect();
+    assert_eq!(
+        kinds,
+        [
+            MotionAction::WalkBlind,
+            MotionAction::SeekLine,
+            MotionAction::StopOnLine
+        ]
+    );
+    // Facing the edge already: the turn is (close to) zero.
+    assert!(matches!(q[0].action, MotionAction::Turn { angle_rad } if angle_rad.abs() < 1e-9));
+}
+
+#[test]
+fn bad_command_queues_are_refused_with_the_key() {
+    use hexapod_kinematics::ConfigError;
+    let base = hexapod_nav::course::TEST_COURSE_TOML;
+    let key = |extra: &str| match Course::parse(&format!("{base}\n{extra}"), "test_course.toml") {
+        Err(ConfigError::Invalid { key, .. }) => key,
+        other => panic!("{other:?}"),
+    };
+    // The last edge of the test course is g (4 → 0, index 6).
+    assert_eq!(
+        key("[[edges.commands]]\naction = \"follow_line\"\n"),
+        "edges[6].commands[0].until"
+    );
+    assert_eq!(
+        key("[[edges.commands]]\naction = \"turn_to_edge\"\nedge = \"b\"\n"),
+        "edges[6].commands[0].edge"
+    );
+    assert_eq!(
+        key("[[edges.commands]]\naction = \"turn_to_edge\"\nedge = \"zz\"\n"),
+        "edges[6].commands[0].edge"
+    );
+    assert_eq!(
+        key("[[edges.commands]]\naction = \"walk_blind\"\nuntil = { distance_m = -1.0 }\n"),
+        "edges[6].commands[0].until"
+    );
+    assert_eq!(
+        key("[[edges.commands]]\naction = \"turn\"\n"),
+        "edges[6].commands[0].angle_rad"
+    );
+    assert_eq!(
+        key("[[edges.commands]]\naction = \"turn\"\nangle_rad = 1.0\nuntil = \"crossroad\"\n"),
+        "edges[6].commands[0].until"
+    );
+    // A queue that is fine, for both directions.
+    let ok = "[[edges.commands]]\naction = \"turn_to_edge\"\nedge = \"f\"\n\
+              [[edges.commands]]\naction = \"walk_blind\"\nuntil = { time_s = 2.0 }\n\
+              [[edges.reverse_commands]]\naction = \"seek_line\"\nmax_distance_m = 3.0\n";
+    let c = Course::parse(&format!("{base}\n{ok}"), "test_course.toml").unwrap();
+    assert_eq!(c.edges[6].commands.len(), 2);
+    assert_eq!(
+        c.edges[6].reverse_commands[0].until,
+        Some(StopCriterion::LineFound)
+    );
+}
+
+// ---------------------------------------------------------------------------------------
+// Goal and path management
+
+#[test]
+fn goals_in_the_given_order_and_the_last_ends_the_run() {
+    let mut g = GoalManager::new(vec![
+        Goal::Node(8),
+        Goal::Node(15),
+        Goal::Node(11),
+        Goal::Node(16),
+    ]);
+    let mut seen = Vec::new();
+    let mut cmd = g.step(&GoalEvents::default(), DT);
+    while let GoalCommand::Pursue { index } = cmd {
+        seen.push(index);
+        assert_eq!(
+            g.step(&GoalEvents::default(), DT),
+            cmd,
+            "holds until reached"
+        );
+        cmd = g.step(&GoalEvents { reached: true }, DT);
+    }
+    assert_eq!(seen, [0, 1, 2, 3]);
+    assert_eq!(
+        g.step(&GoalEvents { reached: true }, DT),
+        GoalCommand::Finished
+    );
+}
+
+#[test]
+fn path_management_walks_the_route_and_replans() {
+    let c = Course::seed();
+    let mut pm = PathManager::new(&c);
+    let goal = Goal::Node(8);
+    let idx = |id| c.node_index(id).unwrap();
+    let mut ev = PathEvents {
+        goal: Some((0, &goal)),
+        node: idx(0),
+        edge_done: false,
+        relocalized: false,
+    };
+    let mut names = Vec::new();
+    loop {
+        match pm.step(&ev, DT) {
+            PathCommand::Traverse(t) => {
+                names.push(c.edges[t.edge].name.clone());
+                ev.node = t.to;
+                ev.edge_done = true;
+            }
+            PathCommand::GoalReached => break,
+            other => panic!("{other:?}"),
+        }
+    }
+    assert_eq!(names, ["A", "B", "D", "Y", "X"]);
+    // Relocalized at 6 on the way to 8: a new plan from 6 (J? no: 6 → 7 → 8 by M, H).
+    let mut pm = PathManager::new(&c);
+    ev.node = idx(4);
+    ev.edge_done = false;
+    assert!(matches!(pm.step(&ev, DT), PathCommand::Traverse(_)));
+    ev.node = idx(6);
+    ev.relocalized = true;
+    let PathCommand::Traverse(t) = pm.step(&ev, DT) else {
+        panic!()
+    };
+    assert_eq!(c.nodes[t.from].id, 6);
+    assert_eq!(pm.route().unwrap().nodes, [6, 7, 8]);
+    assert_eq!(pm.replans(), 1);
+    // An unreachable goal is a failure, not a panic.
+    let up = Goal::Node(0);
+    let ev = PathEvents {
+        goal: Some((1, &up)),
+        node: idx(4),
+        edge_done: false,
+        relocalized: false,
+    };
+    assert!(matches!(pm.step(&ev, DT), PathCommand::Failed(_)));
+    // Edge goals.
+    let e = Goal::Edge("X".into());
+    let ev = PathEvents {
+        goal: Some((2, &e)),
+        node: idx(0),
+        edge_done: false,
+        relocalized: false,
+    };
+    assert!(matches!(pm.step(&ev, DT), PathCommand::Traverse(_)));
+    assert_eq!(pm.route().unwrap().nodes, [0, 1, 2, 4, 13, 8]);
+}
+
+// ---------------------------------------------------------------------------------------
+// Whole missions on the test course, with a scripted view
+
+/// What the script shows at path odometer `s` (forward metres walked since the start).
+struct View {
+    line: bool,
+    crossroad: bool,
+    /// Extra rotation the robot makes this tick (the line bending, a wrong branch), rad.
+    extra_turn: f64,
+}
+
+fn run_mission(
+    mission: &mut Mission,
+    mut view: impl FnMut(f64) -> View,
+    max_ticks: usize,
+) -> (MissionStatus, f64) {
+    let mut g = GaitCommand::STOP;
+    let mut s = 0.0;
+    for _ in 0..max_ticks {
+        let v = view(s);
+        let (moved, turned) = odometry(&g);
+        s += moved.x;
+        let p = Perception {
+            line: if v.line { on_line() } else { None },
+            crossroad: v.crossroad,
+            moved,
+            turned_rad: turned + v.extra_turn,
+        };
+        let out = mission.step(&p, DT);
+        g = out.gait;
+        if matches!(
+            out.status,
+            MissionStatus::Finished | MissionStatus::Stopped(_)
+        ) {
+            assert_eq!(out.gait, GaitCommand::STOP);
+            return (out.status, s);
+        }
+    }
+    panic!("the mission did not end within {max_ticks} ticks");
+}
+
+fn test_mission(goals: Vec<Goal>) -> Mission {
+    Mission::new(
+        Arc::new(Course::test_course()),
+        0,
+        goals,
+        MissionConfig::default(),
+    )
+    .unwrap()
+}
+
+/// Route 0 → 3 on the test course: a (1.99 m, to the tee 1), then b (2.39 m, to the goal 3,
+/// where two tapes meet in line).
+#[test]
+fn mission_reaches_its_goal_by_crossroad_and_distance() {
+    let mut m = test_mission(vec![Goal::Node(3)]);
+    assert_eq!(m.route().unwrap().nodes, [0, 1, 3]);
+    // The tee 1 is seen from 0.45 m before it until the robot stands on it.
+    let (status, s) = run_mission(
+        &mut m,
+        |s| View {
+            line: true,
+            crossroad: (1.99 - 0.45..1.99).contains(&s),
+            extra_turn: 0.0,
+        },
+        10_000,
+    );
+    assert_eq!(status, MissionStatus::Finished);
+    assert_eq!(m.localization().node(), m.course().node_index(3).unwrap());
+    assert_eq!((m.relocalizations(), m.replans()), (0, 0));
+    // Seen at 1.54 m + 0.15 s of confirmation (0.03 m), 0.35 m of approach, then 2.39 m.
+    assert!((s - (1.54 + 0.03 + 0.35 + 2.39)).abs() < 0.03, "{s}");
+}
+
+/// At the tee 1 the robot takes the chord e east instead of b north, sees the cross 2 where
+/// no crossroad was expected, snaps to node 2 and re-plans 2 → 3 along c.
+#[test]
+fn wrong_branch_relocalizes_and_replans() {
+    let mut m = test_mission(vec![Goal::Node(3)]);
+    let at_tee = 1.54 + 0.03 + 0.35;
+    let (status, s) = run_mission(
+        &mut m,
+        |s| {
+            // After the tee, the line tracker follows e, which bends the robot 90° right
+            // over its first 0.3 m; node 2 is 2.7 m further.
+            let on_e = s > at_tee && s < at_tee + 0.3;
+            View {
+                line: true,
+                crossroad: (1.99 - 0.45..1.99).contains(&s)
+                    || (at_tee + 2.7 - 0.45..at_tee + 2.7).contains(&s),
+                // 0.2 m/s: a quarter turn over 0.3 m.
+                extra_turn: if on_e {
+                    -FRAC_PI_2 * 0.2 * DT / 0.3
+                } else {
+                    0.0
+                },
+            }
+        },
+        20_000,
+    );
+    assert_eq!(status, MissionStatus::Finished);
+    assert_eq!(m.relocalizations(), 1);
+    assert_eq!(m.replans(), 1);
+    assert_eq!(m.route().unwrap().nodes, [2, 3]);
+    let c = m.course();
+    assert_eq!(c.edges[m.route().unwrap().edges[0].edge].name, "c");
+    // 2.7 m on e to the cross, then c (2.29 m, the goal by distance).
+    assert!(s > at_tee + 2.7 + 2.0, "{s}");
+}
+
+#[test]
+fn mission_stops_with_a_reason_when_the_line_is_lost_for_good() {
+    let mut m = test_mission(vec![Goal::Node(3)]);
+    // The line disappears at 1.0 m and is not seen again (e.g. the camera fails).
+    let mut gone = false;
+    let (status, s) = run_mission(
+        &mut m,
+        |s| {
+            gone |= s >= 1.0;
+            View {
+                line: !gone,
+                crossroad: false,
+                extra_turn: 0.0,
+            }
+        },
+        10_000,
+    );
+    match status {
+        MissionStatus::Stopped(MissionFailure::Motion {
+            edge,
+            index,
+            failure: MotionFailure::LineLost { .. },
+        }) => {
+            assert_eq!(edge, "a");
+            assert_eq!(index, 1);
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(s < 1.2, "{s}");
+}
+
+/// A line that ends (the robot sees it again each time it walks back) is searched at most
+/// `max_recoveries` times.
+#[test]
+fn mission_stops_after_repeated_searches() {
+    let mut m = test_mission(vec![Goal::Node(3)]);
+    let (status, _) = run_mission(
+        &mut m,
+        |s| View {
+            line: s < 1.0,
+            crossroad: false,
+            extra_turn: 0.0,
+        },
+        20_000,
+    );
+    assert!(
+        matches!(
+            status,
+            MissionStatus::Stopped(MissionFailure::Motion {
+                failure: MotionFailure::TooManyRecoveries(3),
+                ..
+            })
+        ),
+        "{status:?}"
+    );
+}
+
+#[test]
+fn the_last_goal_ends_the_run() {
+    // Goals 1 then 3: the robot passes the tee as goal 1, then walks on to 3.
+    let mut m = test_mission(vec![Goal::Node(1), Goal::Node(3)]);
+    let (status, _) = run_mission(
+        &mut m,
+        |s| View {
+            line: true,
+            crossroad: (1.99 - 0.45..1.99).contains(&s),
+            extra_turn: 0.0,
+        },
+        10_000,
+    );
+    assert_eq!(status, MissionStatus::Finished);
+    // Finished missions stand still.
+    let out = m.step(&Perception::default(), DT);
+    assert_eq!(out.gait, GaitCommand::STOP);
+    assert_eq!(out.status, MissionStatus::Finished);
+}
+
+#[test]
+fn missions_refuse_unknown_or_unreachable_goals() {
+    let c = Arc::new(Course::seed());
+    let err =
+        Mission::new(c.clone(), 0, vec![Goal::Node(42)], MissionConfig::default()).unwrap_err();
+    assert!(err.to_string().contains("42"), "{err}");
+    assert!(matches!(
+        Mission::new(c.clone(), 4, vec![Goal::Node(0)], MissionConfig::default()),
+        Err(MissionFailure::Plan { .. })
+    ));
+    assert!(matches!(
+        Mission::new(c, 77, vec![Goal::Node(8)], MissionConfig::default()),
+        Err(MissionFailure::UnknownStart(77))
+    ));
+}

@@ -1,0 +1,300 @@
+//! The controller loop in simulation: camera → vision → floor points → mission → gait → joint
+//! targets → simulated robot, at a fixed control rate on the simulated clock.
+//!
+//! In simulation vision runs in the loop, on the frame the camera delivered in the previous
+//! period (the frame is rendered at its capture time and picked up at the next tick): that keeps
+//! runs bit-reproducible; on hardware it runs on its own thread.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use hexapod_gait::{GaitConfig, Generator};
+use hexapod_kinematics::nalgebra::{Vector2, Vector3};
+use hexapod_kinematics::{BodyPose, ImageFrame, Robot, RobotIo};
+use hexapod_nav::mission::Goal;
+use hexapod_nav::{Course, EdgeKind, Mission, MissionConfig, MissionStatus};
+use hexapod_sim::{RenderOptions, Renderer, SimParams, SimulatedRobot, ThesisModel, seed_camera};
+use hexapod_vision::{Detector, DetectorConfig};
+use serde::Serialize;
+
+use crate::perception::{Projection, Tracker};
+
+/// What a simulated run is given.
+pub struct SimOptions {
+    pub robot: Robot,
+    pub course: Course,
+    pub gait: GaitConfig,
+    pub start: u32,
+    pub goals: Vec<Goal>,
+    pub duration_s: f64,
+    pub control_hz: f64,
+    pub dt_s: f64,
+    /// Stride while following the line, m per step.
+    pub step_length_m: f64,
+    /// Print progress lines.
+    pub progress: bool,
+}
+
+/// The summary printed at the end and written with `--summary`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    pub finished: bool,
+    pub outcome: String,
+    pub goals_reached: usize,
+    pub goals_total: usize,
+    pub distance_m: f64,
+    pub sim_time_s: f64,
+    pub wall_time_s: f64,
+    pub real_time_factor: f64,
+    pub tape_distance_mean_m: f64,
+    pub tape_distance_max_m: f64,
+    pub zmp_margin_min_m: f64,
+    pub deadline_misses: u64,
+    pub frames: u64,
+    pub frames_with_line: u64,
+    pub crossroads_seen: u32,
+    pub replans: u32,
+    pub log_path: Option<String>,
+}
+
+impl std::fmt::Display for Summary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(f, "{}", self.outcome)?;
+        writeln!(
+            f,
+            "goals reached {}/{}, distance {:.2} m in {:.1} s simulated ({:.1} s wall, {:.0}× real time)",
+            self.goals_reached,
+            self.goals_total,
+            self.distance_m,
+            self.sim_time_s,
+            self.wall_time_s,
+            self.real_time_factor
+        )?;
+        writeln!(
+            f,
+            "body centre from the tape on line edges: mean {:.4} m, max {:.4} m; minimum ZMP margin {:.4} m",
+            self.tape_distance_mean_m, self.tape_distance_max_m, self.zmp_margin_min_m
+        )?;
+        write!(
+            f,
+            "frames {} ({} with the line), crossroads seen {}, re-plans {}, deadline misses {}",
+            self.frames,
+            self.frames_with_line,
+            self.crossroads_seen,
+            self.replans,
+            self.deadline_misses
+        )?;
+        if let Some(p) = &self.log_path {
+            write!(f, "\nlog: {p}")?;
+        }
+        Ok(())
+    }
+}
+
+/// Run the mission in simulation.
+pub fn simulate(o: SimOptions) -> Result<Summary> {
+    let course = Arc::new(o.course.clone());
+    // The tracker's stride, matched to the gait: v per step (one stance phase).
+    let mut mission_cfg = MissionConfig::default();
+    mission_cfg.motion.tracker.step_length_m = o.step_length_m;
+    mission_cfg.motion.walk_step_length_m = o.step_length_m;
+    let mut mission = Mission::new(course.clone(), o.start, o.goals.clone(), mission_cfg)
+        .context("planning the mission")?;
+    let start_node = course
+        .node_index(o.start)
+        .with_context(|| format!("start node {} is not in the course", o.start))?;
+    let start_xy = course.nodes[start_node].position;
+    let heading = mission.localization().heading();
+    let height = o.gait.height_m.unwrap_or(o.robot.standing_height);
+    let pose = BodyPose::new(
+        Vector3::new(start_xy.x, start_xy.y, height),
+        heading,
+        0.0,
+        0.0,
+    );
+    let q0 = o
+        .robot
+        .standing_angles()
+        .context("the robot cannot stand on its normal foot positions")?;
+    let params = SimParams {
+        dt_s: o.dt_s,
+        ..SimParams::default()
+    };
+    let model = ThesisModel::new(o.robot.clone(), params, pose, q0).context("the simulator")?;
+    let (cam, _) = seed_camera().context("fitting the simulated camera")?;
+    let cam = cam.scaled(0.5, 176, 143);
+    let renderer = Renderer::new(cam, RenderOptions::realistic());
+    let mut robot = SimulatedRobot::new(model, o.course.clone(), renderer);
+    let period = 1.0 / o.control_hz;
+    robot.control_period_s = period;
+    let mut gait = Generator::new(&o.robot, &o.gait).context("the gait generator")?;
+    let mut detector = Detector::new(DetectorConfig::default())?;
+    let mut tracker = Tracker::new(Projection::Camera(cam.projection()));
+    let mut frame = ImageFrame::default();
+    let wall = Instant::now();
+    let goals_total = o.goals.len();
+    let (mut frames, mut frames_with_line) = (0u64, 0u64);
+    let (mut tape_sum, mut tape_n, mut tape_max) = (0.0, 0u64, 0.0f64);
+    let mut zmp_min = f64::INFINITY;
+    let mut distance = 0.0;
+    let mut last_xy = start_xy;
+    let mut crossroads = 0u32;
+    let mut goals_reached = 0usize;
+    let mut outcome = String::from("time limit reached");
+    let mut finished = false;
+    let (mut moved, mut turned) = (Vector2::zeros(), 0.0);
+    let mut last_print = -10.0;
+    let steps = (o.duration_s * o.control_hz).ceil() as u64;
+    for _ in 0..steps {
+        if robot.latest_frame(&mut frame).context("camera")? {
+            let d = detector.detect_frame(&frame)?;
+            frames += 1;
+            frames_with_line += !d.no_line() as u64;
+            tracker.update(d, height);
+        }
+        let perception = tracker.perception(moved, turned);
+        let out = mission.step(&perception, period);
+        if out.crossroad.is_some() {
+            crossroads += 1;
+        }
+        let status_goal = match &out.status {
+            MissionStatus::Running { goal, .. } => Some(*goal),
+            _ => None,
+        };
+        if let Some(g) = status_goal {
+            goals_reached = goals_reached.max(g);
+        }
+        let g = gait.step(&out.gait, period).context("gait")?;
+        let swinging = g.swinging;
+        let joints = g.joints;
+        let feet_before = o.robot.feet_in_body(&robot.state().joint_angles);
+        robot.command(&joints).context("simulator")?;
+        let s = robot.state();
+        // Leg odometry from the servos' measured angles: the feet on the ground stay put, so
+        // the body moved by the opposite of their mean motion (and turned by their rotation).
+        let feet_after = o.robot.feet_in_body(&s.joint_angles);
+        let (mut n, mut sum_b, mut sum_a) = (0.0, Vector2::zeros(), Vector2::zeros());
+        for k in 0..6 {
+            if !swinging[k] && s.in_contact[k] {
+                sum_b += feet_before[k].xy();
+                sum_a += feet_after[k].xy();
+                n += 1.0;
+            }
+        }
+        (moved, turned) = if n >= 3.0 {
+            let (cb, ca) = (sum_b / n, sum_a / n);
+            let (mut cross, mut dot) = (0.0, 0.0);
+            for k in 0..6 {
+                if !swinging[k] && s.in_contact[k] {
+                    let (b, a) = (feet_before[k].xy() - cb, feet_after[k].xy() - ca);
+                    cross += b.perp(&a);
+                    dot += b.dot(&a);
+                }
+            }
+            // Feet turned by −ψ in the body frame when the body turned by ψ.
+            let psi = -cross.atan2(dot);
+            let r = hexapod_kinematics::nalgebra::Rotation2::new(psi);
+            (cb - r * ca, psi)
+        } else {
+            (Vector2::zeros(), 0.0)
+        };
+        tracker.moved(moved, turned);
+        let xy = s.pose.position.xy();
+        // Path length sampled every half second: the gait's sway is not distance walked.
+        if (s.time_s / 0.5).floor() != ((s.time_s - period) / 0.5).floor() {
+            distance += (xy - last_xy).norm();
+            last_xy = xy;
+        }
+        if let Some(m) = s.stability_margin {
+            zmp_min = zmp_min.min(m);
+        }
+        if !s.pose.position.iter().all(|v| v.is_finite()) {
+            bail!("the simulation diverged at t = {:.3} s", s.time_s);
+        }
+        // Body centre from the tape while on an on-line edge.
+        if let MissionStatus::Running {
+            traversal: Some(t), ..
+        } = &out.status
+            && course.edges[t.edge].kind == EdgeKind::Line
+        {
+            let d = course
+                .tape_segments()
+                .map(|(_, seg)| seg.distance_to(&xy))
+                .fold(f64::INFINITY, f64::min);
+            if d.is_finite() {
+                tape_sum += d;
+                tape_n += 1;
+                tape_max = tape_max.max(d);
+            }
+        }
+        if o.progress && s.time_s - last_print >= 10.0 {
+            last_print = s.time_s;
+            eprintln!(
+                "t = {:6.1} s  at ({:6.2}, {:6.2}) m  {}",
+                s.time_s,
+                xy.x,
+                xy.y,
+                describe(&out.status, &course)
+            );
+        }
+        match &out.status {
+            MissionStatus::Finished => {
+                goals_reached = goals_total;
+                outcome = format!("mission finished: all {goals_total} goals reached");
+                finished = true;
+                break;
+            }
+            MissionStatus::Stopped(reason) => {
+                outcome = format!("mission stopped: {reason}");
+                break;
+            }
+            MissionStatus::Running { .. } => {}
+        }
+    }
+    let sim_time = robot.state().time_s;
+    let wall_time = wall.elapsed().as_secs_f64();
+    Ok(Summary {
+        finished,
+        outcome,
+        goals_reached,
+        goals_total,
+        distance_m: distance,
+        sim_time_s: sim_time,
+        wall_time_s: wall_time,
+        real_time_factor: sim_time / wall_time.max(1e-9),
+        tape_distance_mean_m: if tape_n > 0 {
+            tape_sum / tape_n as f64
+        } else {
+            0.0
+        },
+        tape_distance_max_m: tape_max,
+        zmp_margin_min_m: if zmp_min.is_finite() { zmp_min } else { 0.0 },
+        deadline_misses: 0,
+        frames,
+        frames_with_line,
+        crossroads_seen: crossroads,
+        replans: mission.replans(),
+        log_path: None,
+    })
+}
+
+fn describe(status: &MissionStatus, course: &Course) -> String {
+    match status {
+        MissionStatus::Running {
+            goal,
+            traversal,
+            command,
+        } => match traversal {
+            Some(t) => format!(
+                "goal {}: edge {} from node {}, command {command}",
+                goal + 1,
+                course.edges[t.edge].name,
+                course.nodes[t.from].id
+            ),
+            None => format!("goal {}", goal + 1),
+        },
+        MissionStatus::Finished => "finished".into(),
+        MissionStatus::Stopped(r) => format!("stopped: {r}"),
+    }
+}
