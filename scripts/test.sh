@@ -12,3 +12,16 @@ fi
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --locked -- -D warnings
 cargo test --workspace --locked
+
+# The MCAP log of a simulated mission reads back with the Python `mcap` package (CRCs
+# validated) and every JSON message is valid against its channel's JSON Schema.
+venv=target/test-venv
+if [ ! -x "$venv/bin/python" ]; then
+    python3 -m venv "$venv"
+fi
+"$venv/bin/python" -m pip install --quiet --disable-pip-version-check mcap jsonschema
+log=target/test-mission.mcap
+cargo run --locked --quiet -- --sim --course config/test_course.toml --goals 1 --dt 0.002 \
+    --quiet --log "$log" --summary target/test-mission.json
+"$venv/bin/python" scripts/check_mcap.py "$log" --expect-topic /tf --expect-topic /sim/truth \
+    --expect-topic /gait/command --expect-topic /vision/goals --expect-topic /mission/status

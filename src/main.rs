@@ -1,6 +1,7 @@
 //! `hexapodd`: the hexapod controller binary. It composes the workspace's crates; no
 //! algorithm lives here.
 
+mod log;
 mod perception;
 mod run;
 
@@ -64,6 +65,11 @@ struct Cli {
     /// cycle).
     #[arg(long, default_value_t = 0.06)]
     step: f64,
+
+    /// Write an MCAP log of the run (Foxglove opens it as is). Default with `--sim`:
+    /// `hexapod-sim.mcap` in the working directory; `--log none` writes none.
+    #[arg(long, value_name = "FILE.mcap")]
+    log: Option<PathBuf>,
 
     /// Write the run's summary as JSON.
     #[arg(long, value_name = "FILE")]
@@ -286,6 +292,11 @@ fn sim(cli: &Cli, robot: Robot) -> Result<()> {
         dt_s: cli.dt,
         step_length_m: cli.step,
         progress: !cli.quiet,
+        log: match &cli.log {
+            Some(p) if p.as_os_str() == "none" => None,
+            Some(p) => Some(p.clone()),
+            None => Some(PathBuf::from("hexapod-sim.mcap")),
+        },
     };
     let summary = run::simulate(options)?;
     println!("{summary}");

@@ -18,6 +18,7 @@ use hexapod_sim::{RenderOptions, Renderer, SimParams, SimulatedRobot, ThesisMode
 use hexapod_vision::{Detector, DetectorConfig};
 use serde::Serialize;
 
+use crate::log::{self as mcap_log, Logger, Record};
 use crate::perception::{Projection, Tracker};
 
 /// What a simulated run is given.
@@ -34,6 +35,8 @@ pub struct SimOptions {
     pub step_length_m: f64,
     /// Print progress lines.
     pub progress: bool,
+    /// Write an MCAP log here.
+    pub log: Option<std::path::PathBuf>,
 }
 
 /// The summary printed at the end and written with `--summary`.
@@ -51,6 +54,8 @@ pub struct Summary {
     pub tape_distance_max_m: f64,
     pub zmp_margin_min_m: f64,
     pub deadline_misses: u64,
+    pub log_messages: u64,
+    pub log_dropped: u64,
     pub frames: u64,
     pub frames_with_line: u64,
     pub crossroads_seen: u32,
@@ -132,6 +137,10 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
     let mut detector = Detector::new(DetectorConfig::default())?;
     let mut tracker = Tracker::new(Projection::Camera(cam.projection()));
     let mut frame = ImageFrame::default();
+    let mut logger = match &o.log {
+        Some(p) => Some(Logger::start(p, 4096, true)?),
+        None => None,
+    };
     let wall = Instant::now();
     let goals_total = o.goals.len();
     let (mut frames, mut frames_with_line) = (0u64, 0u64);
@@ -145,6 +154,7 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
     let mut finished = false;
     let (mut moved, mut turned) = (Vector2::zeros(), 0.0);
     let mut last_print = -10.0;
+    let mut last_mission = None;
     let steps = (o.duration_s * o.control_hz).ceil() as u64;
     for _ in 0..steps {
         if robot.latest_frame(&mut frame).context("camera")? {
@@ -152,6 +162,18 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
             frames += 1;
             frames_with_line += !d.no_line() as u64;
             tracker.update(d, height);
+            if let Some(l) = &mut logger {
+                let mut image_px = [[0.0; 2]; mcap_log::MAX_GOALS];
+                for (dst, g) in image_px.iter_mut().zip(&d.goals_input) {
+                    *dst = [g.x, g.y];
+                }
+                l.log(Record::Vision(mcap_log::VisionRecord {
+                    time_s: d.time_s,
+                    count: d.goals_input.len().min(mcap_log::MAX_GOALS),
+                    image_px,
+                    crossroad: d.crossroad(),
+                }));
+            }
         }
         let perception = tracker.perception(moved, turned);
         let out = mission.step(&perception, period);
@@ -166,6 +188,19 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
             goals_reached = goals_reached.max(g);
         }
         let g = gait.step(&out.gait, period).context("gait")?;
+        if let Some(l) = &mut logger {
+            let c = |c: &hexapod_kinematics::GaitCommand| mcap_log::Command {
+                step_length_m: c.step_length,
+                direction_rad: c.direction,
+                rotation_rad: c.rotation,
+            };
+            l.log(Record::Gait(mcap_log::GaitRecord {
+                time_s: robot.state().time_s,
+                requested: c(&out.gait),
+                granted: c(&g.limits.granted),
+                limited: g.limits.limited(),
+            }));
+        }
         let swinging = g.swinging;
         let joints = g.joints;
         let feet_before = o.robot.feet_in_body(&robot.state().joint_angles);
@@ -213,19 +248,48 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
             bail!("the simulation diverged at t = {:.3} s", s.time_s);
         }
         // Body centre from the tape while on an on-line edge.
+        let tape_d = course
+            .tape_segments()
+            .map(|(_, seg)| seg.distance_to(&xy))
+            .fold(f64::INFINITY, f64::min);
         if let MissionStatus::Running {
             traversal: Some(t), ..
         } = &out.status
             && course.edges[t.edge].kind == EdgeKind::Line
+            && tape_d.is_finite()
         {
-            let d = course
-                .tape_segments()
-                .map(|(_, seg)| seg.distance_to(&xy))
-                .fold(f64::INFINITY, f64::min);
-            if d.is_finite() {
-                tape_sum += d;
-                tape_n += 1;
-                tape_max = tape_max.max(d);
+            tape_sum += tape_d;
+            tape_n += 1;
+            tape_max = tape_max.max(tape_d);
+        }
+        if let Some(l) = &mut logger {
+            l.log(Record::Truth(mcap_log::Truth {
+                time_s: s.time_s,
+                position: [s.pose.position.x, s.pose.position.y, s.pose.position.z],
+                rpy: [s.pose.roll, s.pose.pitch, s.pose.yaw],
+                zmp_margin_m: s.stability_margin,
+                in_contact: s.in_contact,
+                tape_distance_m: if tape_d.is_finite() { tape_d } else { -1.0 },
+            }));
+            let (state, goal, edge, command) = match &out.status {
+                MissionStatus::Running {
+                    goal,
+                    traversal,
+                    command,
+                } => (0, Some(*goal), traversal.map(|t| t.edge), Some(*command)),
+                MissionStatus::Finished => (1, None, None, None),
+                MissionStatus::Stopped(_) => (2, None, None, None),
+            };
+            let now = (state, goal, edge, command);
+            if last_mission != Some(now) {
+                last_mission = Some(now);
+                l.log(Record::Mission(mcap_log::MissionRecord {
+                    time_s: s.time_s,
+                    state,
+                    goal,
+                    edge,
+                    command,
+                }));
             }
         }
         if o.progress && s.time_s - last_print >= 10.0 {
@@ -253,6 +317,14 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         }
     }
     let sim_time = robot.state().time_s;
+    let (log_messages, log_dropped, log_path) = match logger {
+        Some(l) => {
+            let dropped = l.dropped();
+            let path = l.path().display().to_string();
+            (l.finish()?, dropped, Some(path))
+        }
+        None => (0, 0, None),
+    };
     let wall_time = wall.elapsed().as_secs_f64();
     Ok(Summary {
         finished,
@@ -271,11 +343,13 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         tape_distance_max_m: tape_max,
         zmp_margin_min_m: if zmp_min.is_finite() { zmp_min } else { 0.0 },
         deadline_misses: 0,
+        log_messages,
+        log_dropped,
         frames,
         frames_with_line,
         crossroads_seen: crossroads,
         replans: mission.replans(),
-        log_path: None,
+        log_path,
     })
 }
 

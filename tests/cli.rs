@@ -191,6 +191,8 @@ fn sim_mission_on_the_test_course_reaches_its_goal_and_writes_the_summary() {
         "--dt",
         "0.002",
         "--quiet",
+        "--log",
+        "none",
         "--summary",
         summary.to_str().unwrap(),
     ]);
@@ -227,9 +229,43 @@ fn sim_mission_on_the_test_course_reaches_its_goal_and_writes_the_summary() {
 
 #[test]
 fn sim_with_an_unknown_goal_fails_in_one_line() {
-    let out = hexapodd(&["--sim", "--goals", "99", "--quiet"]);
+    let out = hexapodd(&["--sim", "--goals", "99", "--quiet", "--log", "none"]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
     assert!(err.contains("99"), "{err}");
+}
+
+#[test]
+fn sim_logs_are_byte_identical_across_runs() {
+    let dir = std::env::temp_dir().join(format!("hexapodd-log-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let course = concat!(env!("CARGO_MANIFEST_DIR"), "/config/test_course.toml");
+    let mut logs = Vec::new();
+    for k in 0..2 {
+        let log = dir.join(format!("run{k}.mcap"));
+        let out = hexapodd(&[
+            "--sim",
+            "--course",
+            course,
+            "--goals",
+            "1",
+            "--duration",
+            "6",
+            "--dt",
+            "0.002",
+            "--quiet",
+            "--log",
+            log.to_str().unwrap(),
+        ]);
+        // A 6 s run ends on the time limit (non-zero), with the log written.
+        assert!(String::from_utf8_lossy(&out.stdout).contains("log:"));
+        logs.push(std::fs::read(&log).unwrap());
+    }
+    assert!(logs[0].len() > 10_000);
+    assert!(logs[0] == logs[1], "the two logs differ");
+    // MCAP magic at both ends: the file was finished.
+    assert_eq!(&logs[0][..8], b"\x89MCAP0\r\n");
+    assert_eq!(&logs[0][logs[0].len() - 8..], b"\x89MCAP0\r\n");
+    std::fs::remove_dir_all(&dir).ok();
 }

@@ -360,6 +360,9 @@ pub struct Localization {
     confirm_s: f64,
     look_ahead_m: f64,
     expected_radius_m: f64,
+    odometry_drift: f64,
+    /// Distance dead-reckoned since the last fix, m.
+    since_fix_m: f64,
 }
 
 impl Localization {
@@ -378,6 +381,8 @@ impl Localization {
             confirm_s: cfg.motion.crossroad_confirm_s,
             look_ahead_m: cfg.look_ahead_m,
             expected_radius_m: cfg.expected_radius_m,
+            odometry_drift: cfg.odometry_drift,
+            since_fix_m: 0.0,
         }
     }
 
@@ -400,11 +405,13 @@ impl Localization {
         let (s, c) = self.heading.sin_cos();
         self.position += Vector2::new(c * p.moved.x - s * p.moved.y, s * p.moved.x + c * p.moved.y);
         self.heading = wrap_angle(self.heading + p.turned_rad);
+        self.since_fix_m += p.moved.norm();
     }
 
     /// Snap to a node (position = node position).
     fn arrive(&mut self, node: usize, heading: Option<f64>) {
         self.node = node;
+        self.since_fix_m = 0.0;
         if let Some(n) = self.course.nodes.get(node) {
             self.position = n.position;
         }
@@ -434,12 +441,17 @@ impl Localization {
             + Vector2::new(self.heading.cos(), self.heading.sin()) * self.look_ahead_m;
         let dist = |n: usize| (self.course.nodes[n].position - ahead).norm();
         let node = match expected {
-            Some(e) if dist(e) <= self.expected_radius_m => e,
+            Some(e)
+                if dist(e) <= self.expected_radius_m + self.odometry_drift * self.since_fix_m =>
+            {
+                e
+            }
             _ => (0..self.course.nodes.len())
                 .filter(|&n| self.course.is_crossroad(n))
                 .min_by(|&a, &b| dist(a).total_cmp(&dist(b)))?,
         };
         self.node = node;
+        self.since_fix_m = 0.0;
         // The crossroad is seen ahead: the body is the look-ahead short of it.
         self.position = self.course.nodes[node].position
             - Vector2::new(self.heading.cos(), self.heading.sin()) * self.look_ahead_m;
@@ -460,8 +472,11 @@ pub struct MissionConfig {
     /// Where the body centre is when a crossroad is confirmed: this far short of it, m (the
     /// middle of the camera's footprint, 0.18–0.48 m ahead, SPEC §3).
     pub look_ahead_m: f64,
-    /// A crossroad seen within this distance of the expected node is that node, m.
+    /// A crossroad seen within this distance of the expected node is that node, m …
     pub expected_radius_m: f64,
+    /// … plus this fraction of the distance walked since the last fix: dead reckoning drifts
+    /// (feet slip, servos lag), so the further from the last node, the wider the match.
+    pub odometry_drift: f64,
     /// Initial heading, world frame, rad; `None`: facing along the first edge of the route
     /// (the robot is placed on the start plate on the line).
     pub initial_heading_rad: Option<f64>,
@@ -476,6 +491,7 @@ impl Default for MissionConfig {
             motion: MotionConfig::default(),
             look_ahead_m: 0.4,
             expected_radius_m: 1.0,
+            odometry_drift: 0.25,
             initial_heading_rad: None,
             max_cascade: 16,
         }
