@@ -986,6 +986,7 @@ fn parse_queue(
             until,
             max_distance_m: c.max_distance_m,
             max_time_s: c.max_time_s,
+            done_at_bound: false,
         });
     }
     Ok(out)

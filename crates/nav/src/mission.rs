@@ -283,6 +283,7 @@ impl TransferManager {
             until: q.until,
             max_distance_m: q.max_distance_m,
             max_time_s: q.max_time_s,
+            done_at_bound: q.done_at_bound,
         }
     }
 

@@ -64,6 +64,8 @@ pub struct MotionCommand {
     pub until: Option<StopCriterion>,
     pub max_distance_m: Option<f64>,
     pub max_time_s: Option<f64>,
+    /// The distance bound completes the command instead of failing it.
+    pub done_at_bound: bool,
 }
 
 impl MotionCommand {
@@ -73,6 +75,7 @@ impl MotionCommand {
             until,
             max_distance_m: None,
             max_time_s: None,
+            done_at_bound: false,
         }
     }
 }
@@ -380,6 +383,9 @@ impl MotionManager {
             .max_distance_m
             .is_some_and(|m| self.path_m >= m);
         let over_time = self.command.max_time_s.is_some_and(|t| self.elapsed_s >= t);
+        if over_distance && self.command.done_at_bound {
+            return self.finish(MotionStatus::Done);
+        }
         if over_distance || over_time {
             return self.finish(MotionStatus::Failed(MotionFailure::BoundReached {
                 criterion: self.command.until,

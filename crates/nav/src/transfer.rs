@@ -89,6 +89,9 @@ pub struct QueuedCommand {
     pub until: Option<StopCriterion>,
     pub max_distance_m: Option<f64>,
     pub max_time_s: Option<f64>,
+    /// Reaching the distance bound completes the command instead of failing it: a crossroad
+    /// whose branches stay out of the camera's narrow view is passed by dead reckoning.
+    pub done_at_bound: bool,
 }
 
 impl QueuedCommand {
@@ -98,11 +101,18 @@ impl QueuedCommand {
             until,
             max_distance_m: None,
             max_time_s: None,
+            done_at_bound: false,
         }
     }
 
     pub fn with_max_distance(mut self, m: f64) -> Self {
         self.max_distance_m = Some(m);
+        self
+    }
+
+    /// Complete, rather than fail, at the distance bound.
+    pub fn done_at_bound(mut self) -> Self {
+        self.done_at_bound = true;
         self
     }
 }
@@ -139,8 +149,10 @@ pub enum EdgeEnd {
 ///
 /// * a taped edge: turn to face the edge, then follow the line until the end node is observed —
 ///   a crossroad (then [`CROSSROAD_APPROACH_M`] more along the line), the line's end at a dead
-///   end, or, where two tapes meet in line, the edge's length; the first follow fails if the
-///   criterion is not met within 1.3 × the length + 1 m (the robot is then lost);
+///   end, or, where two tapes meet in line, the edge's length; a crossroad not seen within
+///   1.15 × the length + 0.5 m of dead reckoning counts as reached (its branches can stay out of
+///   the camera's narrow view when the robot arrives on a curve), a line end not seen within
+///   1.3 × the length + 1 m fails (the robot is then lost);
 /// * an edge without tape: turn to face the far node, walk blind the straight distance; when the
 ///   end node has tape, stop [`SEEK_MARGIN_M`] short, seek the line for [`SEEK_DISTANCE_M`] and
 ///   stop on it.
@@ -158,7 +170,8 @@ pub fn default_queue(
             EdgeEnd::Crossroad => {
                 q.push(
                     QueuedCommand::new(Action::FollowLine, Some(StopCriterion::Crossroad))
-                        .with_max_distance(bound),
+                        .with_max_distance(1.15 * length_m + 0.5)
+                        .done_at_bound(),
                 );
                 q.push(QueuedCommand::new(
                     Action::FollowLine,

@@ -175,6 +175,30 @@ fn line_lost_is_a_criterion_at_a_dead_end() {
 }
 
 #[test]
+fn a_crossroad_never_seen_is_passed_at_the_bound_when_allowed() {
+    for (done_at_bound, want_done) in [(true, true), (false, false)] {
+        let mut m = motion();
+        let mut cmd = MotionCommand::new(MotionAction::FollowLine, Some(StopCriterion::Crossroad));
+        cmd.max_distance_m = Some(0.5);
+        cmd.done_at_bound = done_at_bound;
+        m.start(cmd);
+        let mut g = GaitCommand::STOP;
+        let mut end = None;
+        for _ in 0..2000 {
+            let out = m.step(&perception(on_line(), false, &g), DT);
+            g = out.gait;
+            if matches!(out.status, MotionStatus::Done | MotionStatus::Failed(_)) {
+                end = Some(out.status);
+                break;
+            }
+        }
+        let end = end.expect("the bound ends the command");
+        assert_eq!(end == MotionStatus::Done, want_done, "{end:?}");
+        assert!(m.forward_m() >= 0.5 - 1e-9);
+    }
+}
+
+#[test]
 fn crossroad_criterion_ignores_the_crossroad_being_left() {
     let mut m = motion();
     m.start(MotionCommand::new(
