@@ -8,7 +8,9 @@
 //!   timeouts and typed faults.
 //! - [`robot`]: the board behind the controller's actuator/sensor interface.
 //! - [`frames`]: camera frames from image directories or a CMUcam-style serial camera.
+//! - [`emulator`]: an SSC-32 emulator on a pseudo-terminal, for tests and bench-less trials.
 
+pub mod emulator;
 pub mod frames;
 pub mod protocol;
 pub mod robot;

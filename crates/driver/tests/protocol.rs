@@ -1,8 +1,6 @@
 //! The SSC-32 protocol encoder and reply parsers, the servo calibration and its configuration.
 
-mod common;
-
-use common::parse_move;
+use hexapod_driver::emulator::parse_move;
 use hexapod_driver::protocol::{self, Encoder, ReplyError};
 use hexapod_driver::servos::{ServoConfig, ServoConfigError, Servos};
 use hexapod_kinematics::LegId;

@@ -2,152 +2,25 @@
 //! opens the pty's slave device with `serialport` exactly as it opens `/dev/ttyUSB0`; the
 //! emulator parses every byte it receives and answers queries.
 
-use std::fs::File;
-use std::io::{Read, Write};
-use std::os::fd::OwnedFd;
-use std::sync::{Arc, Mutex};
 use std::thread;
 use std::time::Duration;
+
+use hexapod_driver::emulator::{self, Emulator, Mode};
 
 use hexapod_driver::protocol::LinkBudget;
 use hexapod_driver::{DriverError, ReplyError, Servos, Ssc32, Ssc32Robot, open_port};
 use hexapod_kinematics::{JointAngles, Robot, RobotIo};
 
-mod common;
-use common::parse_move;
-
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Mode {
-    Answer,
-    Silent,
-    Garbage,
-    /// The USB cable is pulled: the emulator closes its end at the next byte.
-    Unplugged,
-}
-
-/// A received group move and its time.
-type Frame = (Vec<(u8, u16)>, Option<u16>);
-
-#[derive(Debug, Default)]
-struct Board {
-    pulses: [u16; 32],
-    frames: Vec<Frame>,
-    freed: Vec<u8>,
-    stopped: Vec<u8>,
-    malformed: Vec<String>,
-    queries: Vec<String>,
-}
-
-/// Run the emulator on the master side until the link closes.
-fn emulate(mut master: File, board: Arc<Mutex<Board>>, mode: Arc<Mutex<Mode>>) {
-    let mut line = Vec::new();
-    let mut buf = [0u8; 512];
-    loop {
-        let n = match master.read(&mut buf) {
-            Ok(0) | Err(_) => return,
-            Ok(n) => n,
-        };
-        if *mode.lock().unwrap() == Mode::Unplugged {
-            return;
-        }
-        for &byte in &buf[..n] {
-            match byte {
-                0x1B => line.clear(),
-                b'\r' => {
-                    let text = String::from_utf8_lossy(&line).into_owned();
-                    line.clear();
-                    let m = *mode.lock().unwrap();
-                    let mut reply: Vec<u8> = Vec::new();
-                    let mut b = board.lock().unwrap();
-                    if text == "VER" {
-                        b.queries.push(text.clone());
-                        reply.extend_from_slice(b"SSC32-V2.50USB\r");
-                    } else if text == "Q" {
-                        b.queries.push(text.clone());
-                        reply.push(b'.');
-                    } else if text.starts_with("QP") {
-                        b.queries.push(text.clone());
-                        for tok in text.split("QP").skip(1) {
-                            match tok.trim().parse::<usize>() {
-                                Ok(ch) if ch < 32 => reply.push((b.pulses[ch] / 10) as u8),
-                                _ => b.malformed.push(text.clone()),
-                            }
-                        }
-                    } else if let Some(ch) = text.strip_prefix("STOP ") {
-                        match ch.parse::<u8>() {
-                            Ok(c) => b.stopped.push(c),
-                            Err(_) => b.malformed.push(text.clone()),
-                        }
-                    } else {
-                        match parse_move(&text) {
-                            Ok((moves, time, freed)) => {
-                                for &(ch, pw) in &moves {
-                                    b.pulses[ch as usize] = pw;
-                                }
-                                b.freed.extend(freed);
-                                if !moves.is_empty() {
-                                    b.frames.push((moves, time));
-                                }
-                            }
-                            Err(e) => b.malformed.push(e),
-                        }
-                    }
-                    drop(b);
-                    match m {
-                        Mode::Answer if !reply.is_empty() => {
-                            let _ = master.write_all(&reply);
-                        }
-                        Mode::Garbage if !reply.is_empty() => {
-                            let _ = master.write_all(&[0x07, 0xFF, 0x00, b'x', b'\r']);
-                        }
-                        _ => {}
-                    }
-                }
-                _ => line.push(byte),
-            }
-        }
-    }
-}
-
-struct Rig {
-    path: String,
-    board: Arc<Mutex<Board>>,
-    mode: Arc<Mutex<Mode>>,
-    _slave: OwnedFd,
-}
-
-fn rig() -> Rig {
-    let pty = nix::pty::openpty(None, None).expect("openpty");
-    let path = nix::unistd::ttyname(&pty.slave)
-        .expect("ttyname")
-        .display()
-        .to_string();
-    let board = Arc::new(Mutex::new(Board {
-        pulses: [1500; 32],
-        ..Board::default()
-    }));
-    let mode = Arc::new(Mutex::new(Mode::Answer));
-    let master = File::from(pty.master);
-    let (b, m) = (board.clone(), mode.clone());
-    thread::spawn(move || emulate(master, b, m));
-    Rig {
-        path,
-        board,
-        mode,
-        _slave: pty.slave,
-    }
-}
-
 const TIMEOUT: Duration = Duration::from_millis(40); // two 50 Hz control periods
 
-fn board(r: &Rig) -> Ssc32<Box<dyn serialport::SerialPort>> {
+fn board(r: &Emulator) -> Ssc32<Box<dyn serialport::SerialPort>> {
     let port = open_port(&r.path, 115200, Duration::from_millis(5)).expect("open the pty");
     Ssc32::new(port, &r.path, TIMEOUT)
 }
 
 #[test]
 fn queries_round_trip() {
-    let r = rig();
+    let r = emulator::spawn().unwrap();
     let mut b = board(&r);
     assert_eq!(b.version().unwrap(), "SSC32-V2.50USB");
     assert!(!b.moving().unwrap());
@@ -159,7 +32,7 @@ fn queries_round_trip() {
 
 #[test]
 fn frames_are_well_formed_within_limits_and_omit_unchanged_servos() {
-    let r = rig();
+    let r = emulator::spawn().unwrap();
     let servos = Servos::default_servos();
     let (mut robot, version) = Ssc32Robot::new(board(&r), servos.clone(), None).unwrap();
     assert!(version.starts_with("SSC32"));
@@ -196,7 +69,7 @@ fn frames_are_well_formed_within_limits_and_omit_unchanged_servos() {
 
 #[test]
 fn free_and_stop_reach_the_board() {
-    let r = rig();
+    let r = emulator::spawn().unwrap();
     let mut b = board(&r);
     b.free(&[0, 1, 2]).unwrap();
     b.stop(&[5]).unwrap();
@@ -212,7 +85,7 @@ fn free_and_stop_reach_the_board() {
 
 #[test]
 fn a_silent_board_times_out_within_two_periods() {
-    let r = rig();
+    let r = emulator::spawn().unwrap();
     *r.mode.lock().unwrap() = Mode::Silent;
     let mut b = board(&r);
     let start = std::time::Instant::now();
@@ -234,7 +107,7 @@ fn a_silent_board_times_out_within_two_periods() {
 
 #[test]
 fn garbage_replies_are_typed_errors() {
-    let r = rig();
+    let r = emulator::spawn().unwrap();
     *r.mode.lock().unwrap() = Mode::Garbage;
     let mut b = board(&r);
     let e = b.version().unwrap_err();
@@ -258,7 +131,7 @@ fn garbage_replies_are_typed_errors() {
 
 #[test]
 fn a_vanished_port_is_a_link_fault() {
-    let r = rig();
+    let r = emulator::spawn().unwrap();
     let mut b = board(&r);
     b.version().unwrap();
     // Unplug: the far end closes.
@@ -294,7 +167,7 @@ fn link_budget_at_each_baud_rate() {
         assert_eq!(b.fits(), fits, "{b}");
     }
     // The driver refuses a configuration whose frames cannot fit.
-    let r = rig();
+    let r = emulator::spawn().unwrap();
     let mut servos = Servos::default_servos();
     servos.config.baud = 38400;
     let e = Ssc32Robot::new(board(&r), servos, None)
