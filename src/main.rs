@@ -1,6 +1,7 @@
 //! `hexapodd`: the hexapod controller binary. It composes the workspace's crates; no
 //! algorithm lives here.
 
+mod hardware;
 mod log;
 mod perception;
 mod run;
@@ -49,9 +50,36 @@ struct Cli {
     #[arg(long, default_value_t = 0)]
     start: u32,
 
-    /// Stop after this much simulated time, s.
-    #[arg(long, default_value_t = 1200.0)]
-    duration: f64,
+    /// Drive a Lynxmotion SSC-32 servo board on this serial port (e.g. /dev/ttyUSB0).
+    #[arg(long, value_name = "PORT", conflicts_with = "sim")]
+    serial: Option<String>,
+
+    /// Serial baud rate (9600, 38400 or 115200); default: the servo calibration's.
+    #[arg(long)]
+    baud: Option<u32>,
+
+    /// Servo calibration (TOML, the format of `config/servos.toml`). Default: the embedded one.
+    #[arg(long, value_name = "FILE")]
+    servos: Option<PathBuf>,
+
+    /// With --serial: walk this open-loop gait command, `V,PHI,THETA` (m per step, rad, rad per
+    /// step); otherwise the robot stands and holds.
+    #[arg(
+        long,
+        value_name = "V,PHI,THETA",
+        value_delimiter = ',',
+        allow_negative_numbers = true
+    )]
+    walk: Option<Vec<f64>>,
+
+    /// With --serial: give up when the link stays down this long, s.
+    #[arg(long, default_value_t = 5.0)]
+    reconnect: f64,
+
+    /// Stop after this long, s (simulated time with --sim, default 1200; wall time with
+    /// --serial, default until Ctrl-C).
+    #[arg(long)]
+    duration: Option<f64>,
 
     /// Control rate, Hz.
     #[arg(long, default_value_t = 50.0)]
@@ -278,8 +306,9 @@ fn sim(cli: &Cli, robot: Robot) -> Result<()> {
     if !(cli.rate.is_finite() && cli.rate > 0.0) {
         anyhow::bail!("--rate: expected a control rate > 0 Hz, found {}", cli.rate);
     }
-    if !(cli.duration.is_finite() && cli.duration > 0.0) {
-        anyhow::bail!("--duration: expected a time > 0 s, found {}", cli.duration);
+    let duration = cli.duration.unwrap_or(1200.0);
+    if !(duration.is_finite() && duration > 0.0) {
+        anyhow::bail!("--duration: expected a time > 0 s, found {duration}");
     }
     let options = run::SimOptions {
         robot,
@@ -287,7 +316,7 @@ fn sim(cli: &Cli, robot: Robot) -> Result<()> {
         gait,
         start: cli.start,
         goals,
-        duration_s: cli.duration,
+        duration_s: duration,
         control_hz: cli.rate,
         dt_s: cli.dt,
         step_length_m: cli.step,
@@ -311,10 +340,64 @@ fn sim(cli: &Cli, robot: Robot) -> Result<()> {
     Ok(())
 }
 
+fn serial(cli: &Cli, robot: Robot, port: &str) -> Result<()> {
+    let mut servos = match &cli.servos {
+        Some(p) => hexapod_driver::ServoConfig::parse(&read(p)?, &p.display().to_string())?,
+        None => hexapod_driver::Servos::default_servos(),
+    };
+    if let Some(b) = cli.baud {
+        let mut c = servos.config.clone();
+        c.baud = b;
+        servos = hexapod_driver::Servos::new(c, "--baud")?;
+    }
+    let gait = match &cli.gait {
+        Some(p) => hexapod_gait::GaitConfig::parse(&read(p)?, &p.display().to_string())?,
+        None => hexapod_gait::GaitConfig::default_gait(),
+    };
+    let walk = match cli.walk.as_deref() {
+        Some([v, phi, theta]) if [v, phi, theta].iter().all(|x| x.is_finite()) => {
+            Some(hexapod_kinematics::GaitCommand {
+                step_length: *v,
+                direction: *phi,
+                rotation: *theta,
+            })
+        }
+        Some(w) => anyhow::bail!("--walk: expected three finite numbers V,PHI,THETA, found {w:?}"),
+        None => None,
+    };
+    if let Some(d) = cli.duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        anyhow::bail!("--duration: expected a time > 0 s, found {d}");
+    }
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let flag = stop.clone();
+    // A second Ctrl-C while standing down is ignored: the stand-down finishes.
+    let _ = ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed));
+    let summary = hardware::run_serial(
+        hardware::SerialOptions {
+            port: port.to_owned(),
+            servos,
+            robot,
+            gait,
+            walk,
+            duration_s: cli.duration,
+            reconnect_s: cli.reconnect,
+            quiet: cli.quiet,
+        },
+        stop,
+    )?;
+    println!("{summary}");
+    Ok(())
+}
+
 fn run(cli: Cli) -> Result<()> {
     let (robot, cfg) = load(&cli.robot)?;
     if cli.sim {
         return sim(&cli, robot);
+    }
+    if let Some(port) = &cli.serial {
+        return serial(&cli, robot, port);
     }
     match cli.command.unwrap_or(Command::Pose) {
         Command::Pose => print_pose(&robot),

@@ -269,3 +269,84 @@ fn sim_logs_are_byte_identical_across_runs() {
     assert_eq!(&logs[0][logs[0].len() - 8..], b"\x89MCAP0\r\n");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn serial_walks_the_robot_against_the_ssc32_emulator() {
+    let emu = hexapod_driver::emulator::spawn().unwrap();
+    let out = hexapodd(&[
+        "--serial",
+        &emu.path,
+        "--walk",
+        "0.04,0,0",
+        "--duration",
+        "2",
+        "--quiet",
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("SSC32-V2.50USB") && stdout.contains("jitter"),
+        "{stdout}"
+    );
+    eprintln!("{stdout}");
+    let b = emu.board.lock().unwrap();
+    assert!(b.malformed.is_empty(), "{:?}", b.malformed);
+    // 2 s at 50 Hz, plus the timed soft start and stand-down moves.
+    assert!(b.frames.len() >= 80, "{} frames", b.frames.len());
+    for (moves, _) in &b.frames {
+        assert!(moves.iter().all(|&(_, pw)| (800..=2200).contains(&pw)));
+    }
+    // The walk moved the servos, and the stand-down freed all 18 of them.
+    assert!(b.frames.iter().filter(|(m, _)| !m.is_empty()).count() > 50);
+    let mut freed = b.freed.clone();
+    freed.sort_unstable();
+    freed.dedup();
+    assert_eq!(freed.len(), 18, "{freed:?}");
+}
+
+#[test]
+fn serial_faults_end_in_one_line() {
+    use hexapod_driver::emulator::Mode;
+    // A board that does not answer.
+    let emu = hexapod_driver::emulator::spawn().unwrap();
+    *emu.mode.lock().unwrap() = Mode::Silent;
+    let out = hexapodd(&["--serial", &emu.path, "--quiet"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(err.contains("VER") && err.contains(&emu.path), "{err}");
+    // A port that does not exist.
+    let out = hexapodd(&["--serial", "/dev/nonexistent-ssc32", "--quiet"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/dev/nonexistent-ssc32"));
+    // Unplugged while walking: the link is retried, then the run stops with a reason.
+    let emu = hexapod_driver::emulator::spawn().unwrap();
+    let mode = emu.mode.clone();
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_hexapodd"))
+        .args([
+            "--serial",
+            &emu.path,
+            "--walk",
+            "0.04,0,0",
+            "--duration",
+            "20",
+            "--reconnect",
+            "0.5",
+            "--quiet",
+        ])
+        .stderr(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_secs(3));
+    *mode.lock().unwrap() = Mode::Unplugged;
+    let out = child.wait_with_output().unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(err.contains("link stayed down"), "{err}");
+}

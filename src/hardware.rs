@@ -1,0 +1,205 @@
+//! The controller on the real robot: an SSC-32 on a serial port, driven at a fixed rate on
+//! absolute deadlines of the monotonic clock.
+//!
+//! Start-up checks the board (`VER`) and the link budget, then stands the robot up slowly from
+//! the servos' queried pulses. Each tick sends one group move; every tenth tick asks `Q` so a
+//! board that stopped answering is noticed within a few periods. A link fault holds the last
+//! pose (the board keeps its pulses), reopens the port with back-off and resumes, or gives up
+//! with one line saying why. Ctrl-C or the end of `--duration` stands the robot down and frees
+//! the servos.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{Result, bail};
+use hexapod_driver::{DriverError, Servos, Ssc32, Ssc32Robot, open_port};
+use hexapod_gait::{GaitConfig, Generator};
+use hexapod_kinematics::{GaitCommand, JointAngles, Robot, RobotIo};
+
+pub struct SerialOptions {
+    pub port: String,
+    pub servos: Servos,
+    pub robot: Robot,
+    pub gait: GaitConfig,
+    /// Open-loop gait command; `None`: stand and hold.
+    pub walk: Option<GaitCommand>,
+    /// Stop after this long, s; `None`: until Ctrl-C.
+    pub duration_s: Option<f64>,
+    /// Give up when the link stays down this long, s.
+    pub reconnect_s: f64,
+    pub quiet: bool,
+}
+
+/// What a hardware run did.
+#[derive(Debug, Clone)]
+pub struct SerialSummary {
+    pub version: String,
+    pub ticks: u64,
+    pub deadline_misses: u64,
+    pub reconnects: u32,
+    pub clamped: u64,
+    pub period_p50_ms: f64,
+    pub period_p99_ms: f64,
+    pub period_max_ms: f64,
+    pub bytes_sent: u64,
+}
+
+impl std::fmt::Display for SerialSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{}: {} frames, {} bytes, {} deadline misses, {} reconnects, {} joint targets clamped\n\
+             loop period jitter: p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms",
+            self.version,
+            self.ticks,
+            self.bytes_sent,
+            self.deadline_misses,
+            self.reconnects,
+            self.clamped,
+            self.period_p50_ms,
+            self.period_p99_ms,
+            self.period_max_ms
+        )
+    }
+}
+
+type Board = Ssc32Robot<Box<dyn serialport::SerialPort>>;
+
+fn connect(o: &SerialOptions, timeout: Duration) -> Result<(Board, String), DriverError> {
+    let port = open_port(&o.port, o.servos.config.baud, timeout)?;
+    Ssc32Robot::new(Ssc32::new(port, &o.port, timeout), o.servos.clone(), None)
+}
+
+/// Sleep until `t`, waking early when `stop` is set.
+fn sleep_until(t: Instant, stop: &AtomicBool) {
+    loop {
+        let now = Instant::now();
+        if now >= t || stop.load(Ordering::Relaxed) {
+            return;
+        }
+        std::thread::sleep((t - now).min(Duration::from_millis(20)));
+    }
+}
+
+pub fn run_serial(o: SerialOptions, stop: Arc<AtomicBool>) -> Result<SerialSummary> {
+    let rate = o.servos.config.frame_rate_hz;
+    let period = Duration::from_secs_f64(1.0 / rate);
+    let timeout = period * 2;
+    let (mut robot, version) = connect(&o, timeout)?;
+    if !o.quiet {
+        eprintln!("{}: {version} at {} baud", o.port, o.servos.config.baud);
+    }
+    let stand: JointAngles = o.robot.standing_angles()?;
+    // Soft start: from where the servos are (their queried pulses) to standing, slowly.
+    let from = robot.read_joints().ok();
+    if !o.quiet {
+        eprintln!(
+            "standing up from {}",
+            if from.is_some() {
+                "the servos' current positions"
+            } else {
+                "unknown positions (QP did not answer)"
+            }
+        );
+    }
+    robot.move_slowly(&stand, Duration::from_secs(2))?;
+    sleep_until(Instant::now() + Duration::from_secs(2), &stop);
+
+    let mut gait = Generator::new(&o.robot, &o.gait)?;
+    let cmd = o.walk.unwrap_or(GaitCommand::STOP);
+    let start = Instant::now();
+    let end = o.duration_s.map(|d| start + Duration::from_secs_f64(d));
+    let mut periods: Vec<f64> = Vec::with_capacity(
+        o.duration_s
+            .map_or(60_000, |d| (d * rate) as usize + 16)
+            .min(1 << 22),
+    );
+    let (mut ticks, mut misses, mut reconnects) = (0u64, 0u64, 0u32);
+    let mut deadline = start;
+    let mut last = start;
+    let mut joints = stand;
+    while !stop.load(Ordering::Relaxed) && end.is_none_or(|e| Instant::now() < e) {
+        deadline += period;
+        let now = Instant::now();
+        if now > deadline {
+            // Missed: skip to the next deadline rather than bunching frames.
+            misses += 1;
+            while deadline < now {
+                deadline += period;
+            }
+        }
+        sleep_until(deadline, &stop);
+        let t = Instant::now();
+        if ticks > 0 && periods.len() < periods.capacity() {
+            periods.push((t - last).as_secs_f64());
+        }
+        last = t;
+        joints = gait.step(&cmd, period.as_secs_f64())?.joints;
+        let sent = robot.command(&joints).and_then(|_| {
+            if ticks % 10 == 9 {
+                robot.board().moving().map(|_| ())
+            } else {
+                Ok(())
+            }
+        });
+        if let Err(e) = sent {
+            if !e.is_link_fault() {
+                return Err(e.into());
+            }
+            if !o.quiet {
+                eprintln!("link fault: {e}; holding and reconnecting");
+            }
+            // Hold: the board keeps the last pulses. Reopen with back-off.
+            let down = Instant::now();
+            let mut backoff = Duration::from_millis(50);
+            drop(robot);
+            robot = loop {
+                sleep_until(Instant::now() + backoff, &stop);
+                if stop.load(Ordering::Relaxed) {
+                    bail!("{}: stopped while the link was down ({e})", o.port);
+                }
+                match connect(&o, timeout) {
+                    Ok((r, _)) => break r,
+                    Err(e2) if down.elapsed().as_secs_f64() >= o.reconnect_s => {
+                        bail!(
+                            "{}: the link stayed down for {:.1} s ({e2}); stopping",
+                            o.port,
+                            down.elapsed().as_secs_f64()
+                        );
+                    }
+                    Err(_) => backoff = (backoff * 2).min(Duration::from_secs(1)),
+                }
+            };
+            reconnects += 1;
+            robot.board().resend_all();
+            deadline = Instant::now();
+        }
+        ticks += 1;
+    }
+    // Stand down: to the standing pose, then free the servos.
+    let _ = joints;
+    robot.move_slowly(&stand, Duration::from_secs(1))?;
+    std::thread::sleep(Duration::from_secs(1));
+    robot.free_all()?;
+    let mut sorted = periods.clone();
+    sorted.sort_by(f64::total_cmp);
+    let pct = |q: f64| {
+        if sorted.is_empty() {
+            0.0
+        } else {
+            sorted[((sorted.len() - 1) as f64 * q).round() as usize] * 1e3
+        }
+    };
+    Ok(SerialSummary {
+        version,
+        ticks,
+        deadline_misses: misses,
+        reconnects,
+        clamped: robot.clamped().0,
+        period_p50_ms: pct(0.5),
+        period_p99_ms: pct(0.99),
+        period_max_ms: sorted.last().map_or(0.0, |m| m * 1e3),
+        bytes_sent: robot.board().bytes_sent(),
+    })
+}
