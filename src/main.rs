@@ -1,6 +1,7 @@
 //! `hexapodd`: the hexapod controller binary. It composes the workspace's crates; no
 //! algorithm lives here.
 
+mod calibrate;
 mod hardware;
 mod log;
 mod perception;
@@ -118,6 +119,14 @@ enum Command {
     Pose,
     /// Print the robot description in effect, as TOML.
     Config,
+    /// With `--serial PORT`: find each servo's centre pulse and direction interactively (one
+    /// command per line on stdin: + - ++ -- to move the centre, t to test the direction, r to
+    /// reverse it, n/p for the next/previous servo, s to save, q to quit).
+    Calibrate {
+        /// Where to save the calibration (TOML).
+        #[arg(long, default_value = "servos.toml")]
+        out: PathBuf,
+    },
     /// Detect the line in image files (PNG, JPEG, PPM): per frame the goal points (px of the
     /// input image) and where they lie on the floor by the seed's calibration (m, body frame),
     /// or "no line". The seed's "virtual-cam" workflow.
@@ -396,6 +405,19 @@ fn run(cli: Cli) -> Result<()> {
     if cli.sim {
         return sim(&cli, robot);
     }
+    if let Some(Command::Calibrate { out }) = &cli.command {
+        let port = cli
+            .serial
+            .as_deref()
+            .context("calibrate needs the board's port: hexapodd --serial PORT calibrate")?;
+        let servos = match &cli.servos {
+            Some(p) => hexapod_driver::ServoConfig::parse(&read(p)?, &p.display().to_string())?,
+            None => hexapod_driver::Servos::default_servos(),
+        };
+        let stdin = std::io::stdin();
+        calibrate::calibrate(port, servos, out, stdin.lock(), |m| println!("{m}"))?;
+        return Ok(());
+    }
     if let Some(port) = &cli.serial {
         return serial(&cli, robot, port);
     }
@@ -404,6 +426,9 @@ fn run(cli: Cli) -> Result<()> {
         Command::Config => {
             print!("{}", cfg.to_toml());
             Ok(())
+        }
+        Command::Calibrate { .. } => {
+            anyhow::bail!("calibrate needs the board's port: hexapodd --serial PORT calibrate")
         }
         Command::Vision {
             files,

@@ -350,3 +350,56 @@ fn serial_faults_end_in_one_line() {
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
     assert!(err.contains("link stayed down"), "{err}");
 }
+
+#[test]
+fn calibrate_moves_one_servo_and_saves_the_result() {
+    use std::io::Write;
+    let emu = hexapod_driver::emulator::spawn().unwrap();
+    let dir = std::env::temp_dir().join(format!("hexapodd-cal-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("servos.toml");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_hexapodd"))
+        .args([
+            "--serial",
+            &emu.path,
+            "calibrate",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // L1 coxa: +20 µs and reversed; L1 femur: −50 µs; save.
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(b"+\n+\nr\nn\n--\nbogus\ns\n")
+        .unwrap();
+    let res = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&res.stdout);
+    assert!(
+        res.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    assert!(stdout.contains("unknown command"), "{stdout}");
+    let saved =
+        hexapod_driver::ServoConfig::parse(&std::fs::read_to_string(&out).unwrap(), "saved")
+            .unwrap();
+    let l1 = saved.leg(hexapod_kinematics::LegId::L1);
+    assert_eq!(l1.center_us[0], 1520.0);
+    assert_eq!(l1.direction[0], -1);
+    assert_eq!(l1.center_us[1], 1450.0);
+    // The board saw the coxa at its new centre.
+    let b = emu.board.lock().unwrap();
+    assert!(b.malformed.is_empty(), "{:?}", b.malformed);
+    assert!(
+        b.frames
+            .iter()
+            .any(|(m, _)| m.contains(&(l1.channels[0], 1520)))
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
