@@ -2,8 +2,9 @@
 //! absolute deadlines of the monotonic clock.
 //!
 //! Start-up checks the board (`VER`) and the link budget, then stands the robot up slowly from
-//! the servos' queried pulses. Each tick sends one group move; every tenth tick asks `Q` so a
-//! board that stopped answering is noticed within a few periods. A link fault holds the last
+//! the servos' queried pulses. Each tick sends one group move; every other tick asks `Q` (a
+//! 3-byte question and a 1-byte answer), so a board that stopped answering is noticed within
+//! two control periods. A link fault holds the last
 //! pose (the board keeps its pulses), reopens the port with back-off and resumes, or gives up
 //! with one line saying why. Ctrl-C or the end of `--duration` stands the robot down and frees
 //! the servos.
@@ -88,7 +89,10 @@ pub fn run_serial(o: SerialOptions, stop: Arc<AtomicBool>) -> Result<SerialSumma
     let timeout = period * 2;
     let (mut robot, version) = connect(&o, timeout)?;
     if !o.quiet {
-        eprintln!("{}: {version} at {} baud", o.port, o.servos.config.baud);
+        let c = &o.servos.config;
+        let budget =
+            hexapod_driver::LinkBudget::worst_case(18, c.baud, c.frame_rate_hz, c.move_time_ms);
+        eprintln!("{}: {version}; {budget}", o.port);
     }
     let stand: JointAngles = o.robot.standing_angles()?;
     // Soft start: from where the servos are (their queried pulses) to standing, slowly.
@@ -137,7 +141,7 @@ pub fn run_serial(o: SerialOptions, stop: Arc<AtomicBool>) -> Result<SerialSumma
         last = t;
         joints = gait.step(&cmd, period.as_secs_f64())?.joints;
         let sent = robot.command(&joints).and_then(|_| {
-            if ticks % 10 == 9 {
+            if ticks % 2 == 1 {
                 robot.board().moving().map(|_| ())
             } else {
                 Ok(())
