@@ -19,9 +19,17 @@ venv=target/test-venv
 if [ ! -x "$venv/bin/python" ]; then
     python3 -m venv "$venv"
 fi
-"$venv/bin/python" -m pip install --quiet --disable-pip-version-check mcap jsonschema
+"$venv/bin/python" -m pip install --quiet --disable-pip-version-check \
+    mcap jsonschema numpy pytest "maturin>=1.16,<2"
 log=target/test-mission.mcap
 cargo run --locked --quiet -- --sim --course config/test_course.toml --goals 1 --dt 0.002 \
     --quiet --log "$log" --summary target/test-mission.json
 "$venv/bin/python" scripts/check_mcap.py "$log" --expect-topic /tf --expect-topic /sim/truth \
     --expect-topic /gait/command --expect-topic /vision/goals --expect-topic /mission/status
+
+# The Python package: built with maturin for the test interpreter, installed, tested.
+rm -rf target/wheels
+(cd python && "../$venv/bin/maturin" build --quiet -i "../$venv/bin/python" -o ../target/wheels)
+"$venv/bin/python" -m pip install --quiet --disable-pip-version-check --force-reinstall \
+    --no-deps target/wheels/hexapod-*.whl
+HEXAPOD_TEST_LOG="$PWD/$log" "$venv/bin/python" -m pytest -q python/tests

@@ -1,0 +1,14 @@
+"""The hexapod controller for notebooks: kinematics, gait, vision and navigation from the Rust
+crates (the source of truth), and MCAP logs written by ``hexapodd`` as numpy arrays.
+
+    import hexapod
+    hexapod.kinematics.ik(targets, "L1")
+    hexapod.vision.detect(image)
+    hexapod.gait.walk(0.05, 0.0, 0.0, duration=2.0)
+    hexapod.nav.astar(0, 8)
+    hexapod.log.read("hexapod-sim.mcap")
+"""
+
+from . import gait, kinematics, log, nav, vision
+
+__all__ = ["gait", "kinematics", "log", "nav", "vision"]
