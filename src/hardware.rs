@@ -13,10 +13,38 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use anyhow::{Result, bail};
-use hexapod_driver::{DriverError, Servos, Ssc32, Ssc32Robot, open_port};
+use std::sync::Mutex;
+
+use anyhow::{Context, Result, bail};
+use hexapod_driver::{DriverError, FrameSource, Servos, Ssc32, Ssc32Robot, open_port};
 use hexapod_gait::{GaitConfig, Generator};
-use hexapod_kinematics::{GaitCommand, JointAngles, Robot, RobotIo};
+use hexapod_kinematics::nalgebra::Vector2;
+use hexapod_kinematics::{GaitCommand, ImageFrame, JointAngles, Robot, RobotIo};
+use hexapod_nav::mission::Goal;
+use hexapod_nav::{Course, MissionStatus};
+use hexapod_vision::calib::{FloorMap, Homography, SEED_CALIBRATION_SIZE, SEED_FLOOR_PAIRS};
+use hexapod_vision::{Detector, DetectorConfig};
+
+use crate::controller::Controller;
+use crate::perception::Projection;
+
+/// The mission on the real robot: a camera and the map.
+pub struct VisionSetup {
+    pub source: Box<dyn FrameSource>,
+    pub course: Course,
+    pub start: u32,
+    pub goals: Vec<Goal>,
+    pub step_length_m: f64,
+}
+
+/// The newest detection, handed from the vision thread to the loop (fixed size: the loop
+/// takes it without allocating).
+#[derive(Clone, Copy)]
+struct Seen {
+    goals: [Vector2<f64>; 8],
+    count: usize,
+    crossroad: bool,
+}
 
 pub struct SerialOptions {
     pub port: String,
@@ -30,6 +58,8 @@ pub struct SerialOptions {
     /// Give up when the link stays down this long, s.
     pub reconnect_s: f64,
     pub quiet: bool,
+    /// With a camera: run the mission instead of the open-loop command.
+    pub vision: Option<VisionSetup>,
 }
 
 /// What a hardware run did.
@@ -44,6 +74,8 @@ pub struct SerialSummary {
     pub period_p99_ms: f64,
     pub period_max_ms: f64,
     pub bytes_sent: u64,
+    pub frames_seen: u64,
+    pub mission: Option<String>,
 }
 
 impl std::fmt::Display for SerialSummary {
@@ -61,7 +93,11 @@ impl std::fmt::Display for SerialSummary {
             self.period_p50_ms,
             self.period_p99_ms,
             self.period_max_ms
-        )
+        )?;
+        if let Some(m) = &self.mission {
+            write!(f, "\nmission: {m}; camera frames used {}", self.frames_seen)?;
+        }
+        Ok(())
     }
 }
 
@@ -83,7 +119,48 @@ fn sleep_until(t: Instant, stop: &AtomicBool) {
     }
 }
 
-pub fn run_serial(o: SerialOptions, stop: Arc<AtomicBool>) -> Result<SerialSummary> {
+/// Vision on its own thread: grab, detect, publish the newest result.
+fn spawn_vision(
+    mut source: Box<dyn FrameSource>,
+    slot: Arc<Mutex<Option<Seen>>>,
+    stop: Arc<AtomicBool>,
+    start: Instant,
+) -> std::thread::JoinHandle<u64> {
+    std::thread::spawn(move || {
+        let mut det = match Detector::new(DetectorConfig::default()) {
+            Ok(d) => d,
+            Err(_) => return 0,
+        };
+        let mut frame = ImageFrame::default();
+        let mut n = 0;
+        while !stop.load(Ordering::Relaxed) {
+            match source.latest(&mut frame, start.elapsed().as_secs_f64()) {
+                Ok(true) => {
+                    if let Ok(d) = det.detect_frame(&frame) {
+                        let mut goals = [Vector2::zeros(); 8];
+                        for (g, p) in goals.iter_mut().zip(&d.goals_input) {
+                            *g = *p;
+                        }
+                        let seen = Seen {
+                            goals,
+                            count: d.goals_input.len().min(8),
+                            crossroad: d.crossroad(),
+                        };
+                        if let Ok(mut s) = slot.lock() {
+                            *s = Some(seen);
+                        }
+                        n += 1;
+                    }
+                }
+                Ok(false) => std::thread::sleep(Duration::from_millis(5)),
+                Err(_) => std::thread::sleep(Duration::from_millis(100)),
+            }
+        }
+        n
+    })
+}
+
+pub fn run_serial(mut o: SerialOptions, stop: Arc<AtomicBool>) -> Result<SerialSummary> {
     let rate = o.servos.config.frame_rate_hz;
     let period = Duration::from_secs_f64(1.0 / rate);
     let timeout = period * 2;
@@ -113,6 +190,32 @@ pub fn run_serial(o: SerialOptions, stop: Arc<AtomicBool>) -> Result<SerialSumma
     let mut gait = Generator::new(&o.robot, &o.gait)?;
     let cmd = o.walk.unwrap_or(GaitCommand::STOP);
     let start = Instant::now();
+    // With a camera, the mission: the seed's floor calibration, scaled to 176-pixel frames.
+    let slot = Arc::new(Mutex::new(None::<Seen>));
+    let (mut controller, vision_thread) = match o.vision.take() {
+        Some(v) => {
+            let height = o.gait.height_m.unwrap_or(o.robot.standing_height);
+            let map = Homography::fit(&SEED_FLOOR_PAIRS)
+                .context("the seed's floor calibration")?
+                .for_image_scale(176.0 / SEED_CALIBRATION_SIZE.0 as f64);
+            let c = Controller::new(
+                &o.robot,
+                Arc::new(v.course),
+                &o.gait,
+                v.start,
+                v.goals,
+                v.step_length_m,
+                Projection::Floor(FloorMap::Homography {
+                    map,
+                    floor_z: -height,
+                }),
+            )?;
+            let t = spawn_vision(v.source, slot.clone(), stop.clone(), start);
+            (Some(c), Some(t))
+        }
+        None => (None, None),
+    };
+    let mut mission_state = None::<String>;
     let end = o.duration_s.map(|d| start + Duration::from_secs_f64(d));
     let mut periods: Vec<f64> = Vec::with_capacity(
         o.duration_s
@@ -139,7 +242,32 @@ pub fn run_serial(o: SerialOptions, stop: Arc<AtomicBool>) -> Result<SerialSumma
             periods.push((t - last).as_secs_f64());
         }
         last = t;
-        joints = gait.step(&cmd, period.as_secs_f64())?.joints;
+        let dt = period.as_secs_f64();
+        joints = match &mut controller {
+            Some(c) => {
+                let seen = slot.lock().ok().and_then(|mut s| s.take());
+                if let Some(seen) = seen {
+                    c.see(&seen.goals[..seen.count], seen.crossroad);
+                }
+                let (out, g) = c.step(dt)?;
+                let q = g.joints;
+                match out.status {
+                    MissionStatus::Finished => {
+                        mission_state = Some("finished: all goals reached".into());
+                        break;
+                    }
+                    MissionStatus::Stopped(reason) => {
+                        mission_state = Some(format!("stopped: {reason}"));
+                        break;
+                    }
+                    MissionStatus::Running { goal, .. } => {
+                        mission_state = Some(format!("running, goal {}", goal + 1));
+                    }
+                }
+                q
+            }
+            None => gait.step(&cmd, dt)?.joints,
+        };
         let sent = robot.command(&joints).and_then(|_| {
             if ticks % 2 == 1 {
                 robot.board().moving().map(|_| ())
@@ -179,8 +307,14 @@ pub fn run_serial(o: SerialOptions, stop: Arc<AtomicBool>) -> Result<SerialSumma
             robot.board().resend_all();
             deadline = Instant::now();
         }
+        if let Some(c) = &mut controller {
+            // No position feedback on the SSC-32: the servos are where they were sent.
+            c.observe(&joints, None);
+        }
         ticks += 1;
     }
+    stop.store(true, Ordering::Relaxed);
+    let frames_seen = vision_thread.map_or(0, |t| t.join().unwrap_or(0));
     // Stand down: to the standing pose, then free the servos.
     let _ = joints;
     robot.move_slowly(&stand, Duration::from_secs(1))?;
@@ -205,5 +339,7 @@ pub fn run_serial(o: SerialOptions, stop: Arc<AtomicBool>) -> Result<SerialSumma
         period_p99_ms: pct(0.99),
         period_max_ms: sorted.last().map_or(0.0, |m| m * 1e3),
         bytes_sent: robot.board().bytes_sent(),
+        frames_seen,
+        mission: mission_state,
     })
 }

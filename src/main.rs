@@ -2,6 +2,7 @@
 //! algorithm lives here.
 
 mod calibrate;
+mod controller;
 mod hardware;
 mod log;
 mod perception;
@@ -72,6 +73,21 @@ struct Cli {
         allow_negative_numbers = true
     )]
     walk: Option<Vec<f64>>,
+
+    /// With --serial: camera frames from a directory of images (PNG, JPEG, PPM) replayed at
+    /// 15 Hz; the robot then runs the mission instead of --walk.
+    #[arg(
+        long,
+        value_name = "DIR",
+        requires = "serial",
+        conflicts_with = "camera"
+    )]
+    frames: Option<PathBuf>,
+
+    /// With --serial: a CMUcam-style camera on this serial port (115200 baud); the robot then
+    /// runs the mission.
+    #[arg(long, value_name = "PORT", requires = "serial")]
+    camera: Option<String>,
 
     /// With --serial: give up when the link stays down this long, s.
     #[arg(long, default_value_t = 5.0)]
@@ -293,7 +309,13 @@ fn read(path: &PathBuf) -> Result<String> {
     std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))
 }
 
-fn sim(cli: &Cli, robot: Robot) -> Result<()> {
+fn mission_inputs(
+    cli: &Cli,
+) -> Result<(
+    hexapod_nav::Course,
+    hexapod_gait::GaitConfig,
+    Vec<hexapod_nav::Goal>,
+)> {
     let course = match &cli.course {
         Some(p) => hexapod_nav::Course::load(p)?,
         None => hexapod_nav::Course::seed(),
@@ -312,6 +334,11 @@ fn sim(cli: &Cli, robot: Robot) -> Result<()> {
             .collect(),
         None => [8, 15, 11, 16].map(hexapod_nav::Goal::Node).to_vec(),
     };
+    Ok((course, gait, goals))
+}
+
+fn sim(cli: &Cli, robot: Robot) -> Result<()> {
+    let (course, gait, goals) = mission_inputs(cli)?;
     if !(cli.rate.is_finite() && cli.rate > 0.0) {
         anyhow::bail!("--rate: expected a control rate > 0 Hz, found {}", cli.rate);
     }
@@ -359,10 +386,25 @@ fn serial(cli: &Cli, robot: Robot, port: &str) -> Result<()> {
         c.baud = b;
         servos = hexapod_driver::Servos::new(c, "--baud")?;
     }
-    let gait = match &cli.gait {
-        Some(p) => hexapod_gait::GaitConfig::parse(&read(p)?, &p.display().to_string())?,
-        None => hexapod_gait::GaitConfig::default_gait(),
+    let (course, gait, goals) = mission_inputs(cli)?;
+    let source: Option<Box<dyn hexapod_driver::FrameSource>> = match (&cli.frames, &cli.camera) {
+        (Some(dir), _) => Some(Box::new(hexapod_driver::DirectoryFrames::new(dir, 15.0)?)),
+        (None, Some(cam)) => {
+            let p = hexapod_driver::open_port(cam, 115_200, std::time::Duration::from_millis(5))?;
+            Some(Box::new(hexapod_driver::SerialCamera::new(
+                p,
+                std::time::Duration::from_millis(500),
+            )))
+        }
+        (None, None) => None,
     };
+    let vision = source.map(|source| hardware::VisionSetup {
+        source,
+        course,
+        start: cli.start,
+        goals,
+        step_length_m: cli.step,
+    });
     let walk = match cli.walk.as_deref() {
         Some([v, phi, theta]) if [v, phi, theta].iter().all(|x| x.is_finite()) => {
             Some(hexapod_kinematics::GaitCommand {
@@ -393,6 +435,7 @@ fn serial(cli: &Cli, robot: Robot, port: &str) -> Result<()> {
             duration_s: cli.duration,
             reconnect_s: cli.reconnect,
             quiet: cli.quiet,
+            vision,
         },
         stop,
     )?;

@@ -4,14 +4,16 @@
 
 use hexapod_kinematics::nalgebra::{Rotation2, Vector2};
 use hexapod_nav::mission::{LinePoints, Perception};
-use hexapod_vision::calib::floor_plane;
-use hexapod_vision::{Detection, ProjectionMatrix};
+use hexapod_vision::ProjectionMatrix;
+use hexapod_vision::calib::{FloorMap, floor_plane};
 
 /// How image points reach the floor.
 #[derive(Debug, Clone, Copy)]
 pub enum Projection {
     /// A calibrated camera: follows the body height (and attitude, when known).
     Camera(ProjectionMatrix),
+    /// A floor-only calibration (the seed's, on the real robot).
+    Floor(FloorMap),
 }
 
 /// The perception state between frames.
@@ -36,11 +38,12 @@ impl Tracker {
 
     /// A new detection, its goal points in input-image px; the body stands `height` m above the
     /// floor.
-    pub fn update(&mut self, d: &Detection, height: f64) {
+    pub fn update(&mut self, goals_input: &[Vector2<f64>], crossroad: bool, height: f64) {
         self.points.clear();
-        for g in &d.goals_input {
+        for g in goals_input {
             let p = match &self.projection {
                 Projection::Camera(p) => p.back_project(g, &floor_plane(height, 0.0, 0.0)),
+                Projection::Floor(m) => m.to_floor(g, height, 0.0, 0.0),
             };
             // A point behind the robot or beyond 2 m is a projection artefact, not the line.
             if let Some(p) = p
@@ -50,7 +53,7 @@ impl Tracker {
                 self.points.push(p.xy());
             }
         }
-        self.crossroad = d.crossroad();
+        self.crossroad = crossroad;
         self.seen = true;
     }
 

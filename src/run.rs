@@ -9,17 +9,18 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use hexapod_gait::{GaitConfig, Generator};
-use hexapod_kinematics::nalgebra::{Vector2, Vector3};
+use hexapod_gait::GaitConfig;
+use hexapod_kinematics::nalgebra::Vector3;
 use hexapod_kinematics::{BodyPose, ImageFrame, Robot, RobotIo};
 use hexapod_nav::mission::Goal;
-use hexapod_nav::{Course, EdgeKind, Mission, MissionConfig, MissionStatus};
+use hexapod_nav::{Course, EdgeKind, MissionStatus};
 use hexapod_sim::{RenderOptions, Renderer, SimParams, SimulatedRobot, ThesisModel, seed_camera};
 use hexapod_vision::{Detector, DetectorConfig};
 use serde::Serialize;
 
+use crate::controller::Controller;
 use crate::log::{self as mcap_log, Logger, Record};
-use crate::perception::{Projection, Tracker};
+use crate::perception::Projection;
 
 /// What a simulated run is given.
 pub struct SimOptions {
@@ -100,21 +101,25 @@ impl std::fmt::Display for Summary {
 /// Run the mission in simulation.
 pub fn simulate(o: SimOptions) -> Result<Summary> {
     let course = Arc::new(o.course.clone());
-    // The tracker's stride, matched to the gait: v per step (one stance phase).
-    let mut mission_cfg = MissionConfig::default();
-    mission_cfg.motion.tracker.step_length_m = o.step_length_m;
-    mission_cfg.motion.walk_step_length_m = o.step_length_m;
-    let mut mission = Mission::new(course.clone(), o.start, o.goals.clone(), mission_cfg)
-        .context("planning the mission")?;
+    let (cam, _) = seed_camera().context("fitting the simulated camera")?;
+    let cam = cam.scaled(0.5, 176, 143);
+    let mut controller = Controller::new(
+        &o.robot,
+        course.clone(),
+        &o.gait,
+        o.start,
+        o.goals.clone(),
+        o.step_length_m,
+        Projection::Camera(cam.projection()),
+    )?;
     let start_node = course
         .node_index(o.start)
         .with_context(|| format!("start node {} is not in the course", o.start))?;
     let start_xy = course.nodes[start_node].position;
-    let heading = mission.localization().heading();
-    let height = o.gait.height_m.unwrap_or(o.robot.standing_height);
+    let height = controller.height();
     let pose = BodyPose::new(
         Vector3::new(start_xy.x, start_xy.y, height),
-        heading,
+        controller.heading(),
         0.0,
         0.0,
     );
@@ -127,15 +132,11 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         ..SimParams::default()
     };
     let model = ThesisModel::new(o.robot.clone(), params, pose, q0).context("the simulator")?;
-    let (cam, _) = seed_camera().context("fitting the simulated camera")?;
-    let cam = cam.scaled(0.5, 176, 143);
     let renderer = Renderer::new(cam, RenderOptions::realistic());
     let mut robot = SimulatedRobot::new(model, o.course.clone(), renderer);
     let period = 1.0 / o.control_hz;
     robot.control_period_s = period;
-    let mut gait = Generator::new(&o.robot, &o.gait).context("the gait generator")?;
     let mut detector = Detector::new(DetectorConfig::default())?;
-    let mut tracker = Tracker::new(Projection::Camera(cam.projection()));
     let mut frame = ImageFrame::default();
     let mut logger = match &o.log {
         Some(p) => Some(Logger::start(p, 4096, true)?),
@@ -152,7 +153,6 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
     let mut goals_reached = 0usize;
     let mut outcome = String::from("time limit reached");
     let mut finished = false;
-    let (mut moved, mut turned) = (Vector2::zeros(), 0.0);
     let mut last_print = -10.0;
     let mut last_mission = None;
     let steps = (o.duration_s * o.control_hz).ceil() as u64;
@@ -161,7 +161,7 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
             let d = detector.detect_frame(&frame)?;
             frames += 1;
             frames_with_line += !d.no_line() as u64;
-            tracker.update(d, height);
+            controller.see(&d.goals_input, d.crossroad());
             if let Some(l) = &mut logger {
                 let mut image_px = [[0.0; 2]; mcap_log::MAX_GOALS];
                 for (dst, g) in image_px.iter_mut().zip(&d.goals_input) {
@@ -175,19 +175,13 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
                 }));
             }
         }
-        let perception = tracker.perception(moved, turned);
-        let out = mission.step(&perception, period);
+        let (out, g) = controller.step(period)?;
         if out.crossroad.is_some() {
             crossroads += 1;
         }
-        let status_goal = match &out.status {
-            MissionStatus::Running { goal, .. } => Some(*goal),
-            _ => None,
-        };
-        if let Some(g) = status_goal {
-            goals_reached = goals_reached.max(g);
+        if let MissionStatus::Running { goal, .. } = &out.status {
+            goals_reached = goals_reached.max(*goal);
         }
-        let g = gait.step(&out.gait, period).context("gait")?;
         if let Some(l) = &mut logger {
             let c = |c: &hexapod_kinematics::GaitCommand| mcap_log::Command {
                 step_length_m: c.step_length,
@@ -201,40 +195,10 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
                 limited: g.limits.limited(),
             }));
         }
-        let swinging = g.swinging;
         let joints = g.joints;
-        let feet_before = o.robot.feet_in_body(&robot.state().joint_angles);
         robot.command(&joints).context("simulator")?;
         let s = robot.state();
-        // Leg odometry from the servos' measured angles: the feet on the ground stay put, so
-        // the body moved by the opposite of their mean motion (and turned by their rotation).
-        let feet_after = o.robot.feet_in_body(&s.joint_angles);
-        let (mut n, mut sum_b, mut sum_a) = (0.0, Vector2::zeros(), Vector2::zeros());
-        for k in 0..6 {
-            if !swinging[k] && s.in_contact[k] {
-                sum_b += feet_before[k].xy();
-                sum_a += feet_after[k].xy();
-                n += 1.0;
-            }
-        }
-        (moved, turned) = if n >= 3.0 {
-            let (cb, ca) = (sum_b / n, sum_a / n);
-            let (mut cross, mut dot) = (0.0, 0.0);
-            for k in 0..6 {
-                if !swinging[k] && s.in_contact[k] {
-                    let (b, a) = (feet_before[k].xy() - cb, feet_after[k].xy() - ca);
-                    cross += b.perp(&a);
-                    dot += b.dot(&a);
-                }
-            }
-            // Feet turned by −ψ in the body frame when the body turned by ψ.
-            let psi = -cross.atan2(dot);
-            let r = hexapod_kinematics::nalgebra::Rotation2::new(psi);
-            (cb - r * ca, psi)
-        } else {
-            (Vector2::zeros(), 0.0)
-        };
-        tracker.moved(moved, turned);
+        controller.observe(&s.joint_angles, Some(&s.in_contact));
         let xy = s.pose.position.xy();
         // Path length sampled every half second: the gait's sway is not distance walked.
         if (s.time_s / 0.5).floor() != ((s.time_s - period) / 0.5).floor() {
@@ -348,7 +312,7 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         frames,
         frames_with_line,
         crossroads_seen: crossroads,
-        replans: mission.replans(),
+        replans: controller.replans(),
         log_path,
     })
 }

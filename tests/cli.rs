@@ -403,3 +403,46 @@ fn calibrate_moves_one_servo_and_saves_the_result() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn serial_runs_the_mission_on_camera_frames_from_a_directory() {
+    let emu = hexapod_driver::emulator::spawn().unwrap();
+    let dir = std::env::temp_dir().join(format!("hexapodd-frames-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for i in 0..3 {
+        tape_frame(&dir.join(format!("f{i}.png")));
+    }
+    let course = concat!(env!("CARGO_MANIFEST_DIR"), "/config/test_course.toml");
+    let out = hexapodd(&[
+        "--serial",
+        &emu.path,
+        "--frames",
+        dir.to_str().unwrap(),
+        "--course",
+        course,
+        "--goals",
+        "1",
+        "--duration",
+        "2",
+        "--quiet",
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // The camera frames reached the controller and the mission ran on them.
+    assert!(stdout.contains("mission: running"), "{stdout}");
+    let used: u64 = stdout
+        .split("camera frames used ")
+        .nth(1)
+        .and_then(|s| s.split_whitespace().next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0);
+    assert!(used >= 20, "{stdout}");
+    let b = emu.board.lock().unwrap();
+    assert!(b.malformed.is_empty(), "{:?}", b.malformed);
+    assert!(b.frames.len() >= 80, "{} frames", b.frames.len());
+    std::fs::remove_dir_all(&dir).ok();
+}
