@@ -446,3 +446,34 @@ fn serial_runs_the_mission_on_camera_frames_from_a_directory() {
     assert!(b.frames.len() >= 80, "{} frames", b.frames.len());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn ctrl_c_stands_the_robot_down_and_frees_the_servos() {
+    let emu = hexapod_driver::emulator::spawn().unwrap();
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_hexapodd"))
+        .args(["--serial", &emu.path, "--walk", "0.04,0,0", "--quiet"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Soft start (2 s), then walk a little.
+    std::thread::sleep(std::time::Duration::from_secs(3));
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(child.id() as i32),
+        nix::sys::signal::Signal::SIGINT,
+    )
+    .unwrap();
+    let out = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("frames"), "{stdout}");
+    let b = emu.board.lock().unwrap();
+    let mut freed = b.freed.clone();
+    freed.sort_unstable();
+    freed.dedup();
+    assert_eq!(freed.len(), 18, "{freed:?}");
+}
