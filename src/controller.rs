@@ -11,18 +11,19 @@ use std::sync::Arc;
 
 use anyhow::{Context, Result};
 use hexapod_gait::{GaitConfig, GaitOutput, Generator};
-use hexapod_kinematics::nalgebra::{Rotation2, Vector2};
+use hexapod_kinematics::nalgebra::Vector2;
 use hexapod_kinematics::{JointAngles, Robot};
 use hexapod_nav::mission::{Goal, MissionOutput};
-use hexapod_nav::{Course, Mission, MissionConfig};
+use hexapod_nav::{Course, LineView, Mission, MissionConfig};
 
-use crate::perception::{Projection, Tracker};
+use crate::perception::Projection;
 
 pub struct Controller {
     robot: Robot,
     mission: Mission,
     gait: Generator,
-    tracker: Tracker,
+    view: LineView,
+    projection: Projection,
     height: f64,
     measured: JointAngles,
     swinging: [bool; 6],
@@ -54,7 +55,8 @@ impl Controller {
             robot: robot.clone(),
             mission,
             gait: generator,
-            tracker: Tracker::new(projection),
+            view: LineView::new(),
+            projection,
             height: gait.height_m.unwrap_or(robot.standing_height),
             measured,
             swinging: [false; 6],
@@ -77,12 +79,18 @@ impl Controller {
 
     /// A new detection: its goal points in input-image px and the crossroad flag.
     pub fn see(&mut self, goals_input: &[Vector2<f64>], crossroad: bool) {
-        self.tracker.update(goals_input, crossroad, self.height);
+        let (projection, height) = (self.projection, self.height);
+        self.view.update(
+            goals_input
+                .iter()
+                .filter_map(|g| projection.floor_point(g, height)),
+            crossroad,
+        );
     }
 
     /// This period's mission decision and gait output (its `joints` are the targets to send).
     pub fn step(&mut self, dt: f64) -> Result<(MissionOutput, &GaitOutput)> {
-        let perception = self.tracker.perception(self.moved, self.turned);
+        let perception = self.view.perception(self.moved, self.turned);
         let out = self.mission.step(&perception, dt);
         let g = self.gait.step(&out.gait, dt).context("gait")?;
         self.swinging = g.swinging;
@@ -93,34 +101,13 @@ impl Controller {
     /// ones the gait did not lift). Leg odometry: the feet on the ground stay put, so the body
     /// moved by the opposite of their mean motion, and turned by their rotation.
     pub fn observe(&mut self, measured: &JointAngles, contact: Option<&[bool; 6]>) {
-        let before = self.robot.feet_in_body(&self.measured);
-        let after = self.robot.feet_in_body(measured);
-        let stance = |k: usize| !self.swinging[k] && contact.is_none_or(|c| c[k]);
-        let (mut n, mut sum_b, mut sum_a) = (0.0, Vector2::zeros(), Vector2::zeros());
-        for k in 0..6 {
-            if stance(k) {
-                sum_b += before[k].xy();
-                sum_a += after[k].xy();
-                n += 1.0;
-            }
-        }
-        (self.moved, self.turned) = if n >= 3.0 {
-            let (cb, ca) = (sum_b / n, sum_a / n);
-            let (mut cross, mut dot) = (0.0, 0.0);
-            for k in 0..6 {
-                if stance(k) {
-                    let (b, a) = (before[k].xy() - cb, after[k].xy() - ca);
-                    cross += b.perp(&a);
-                    dot += b.dot(&a);
-                }
-            }
-            // Feet turned by −ψ in the body frame when the body turned by ψ.
-            let psi = -cross.atan2(dot);
-            (cb - Rotation2::new(psi) * ca, psi)
-        } else {
-            (Vector2::zeros(), 0.0)
-        };
-        self.tracker.moved(self.moved, self.turned);
+        let stance: [bool; 6] =
+            std::array::from_fn(|k| !self.swinging[k] && contact.is_none_or(|c| c[k]));
+        (self.moved, self.turned) = self
+            .robot
+            .leg_odometry(&self.measured, measured, &stance)
+            .unwrap_or((Vector2::zeros(), 0.0));
+        self.view.moved(self.moved, self.turned);
         self.measured = *measured;
     }
 }

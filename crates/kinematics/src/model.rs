@@ -481,6 +481,45 @@ impl Robot {
     }
 
     /// Foot positions in the world frame.
+    /// Leg odometry: the body's motion between two sets of joint angles, from the feet that
+    /// stayed on the ground (`stance`). Those feet do not move on the floor, so the body moved by
+    /// the opposite of their mean motion and turned by the rotation that best (least squares,
+    /// 2-D Procrustes) carries them from before to after. Returns the displacement in the body
+    /// frame at `before` (m) and the turn (rad, positive left); `None` with fewer than three
+    /// stance feet.
+    pub fn leg_odometry(
+        &self,
+        before: &JointAngles,
+        after: &JointAngles,
+        stance: &[bool; 6],
+    ) -> Option<(nalgebra::Vector2<f64>, f64)> {
+        let (b, a) = (self.feet_in_body(before), self.feet_in_body(after));
+        let (mut n, mut sum_b, mut sum_a) =
+            (0.0, nalgebra::Vector2::zeros(), nalgebra::Vector2::zeros());
+        for k in 0..6 {
+            if stance[k] {
+                sum_b += b[k].xy();
+                sum_a += a[k].xy();
+                n += 1.0;
+            }
+        }
+        if n < 3.0 {
+            return None;
+        }
+        let (cb, ca) = (sum_b / n, sum_a / n);
+        let (mut cross, mut dot) = (0.0, 0.0);
+        for k in 0..6 {
+            if stance[k] {
+                let (pb, pa) = (b[k].xy() - cb, a[k].xy() - ca);
+                cross += pb.perp(&pa);
+                dot += pb.dot(&pa);
+            }
+        }
+        // The feet turned by −ψ in the body frame when the body turned by ψ.
+        let psi = -cross.atan2(dot);
+        Some((cb - nalgebra::Rotation2::new(psi) * ca, psi))
+    }
+
     pub fn feet_in_world(&self, pose: &BodyPose, q: &JointAngles) -> [Vector3<f64>; 6] {
         let t = pose.transform();
         self.feet_in_body(q).map(|p| (t * Point3::from(p)).coords)

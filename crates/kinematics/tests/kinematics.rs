@@ -309,3 +309,34 @@ proptest! {
         prop_assert!((model.foot_velocity(&q, &qd) - fd).norm() < 1e-7 * (1.0 + fd.norm()));
     }
 }
+
+#[test]
+fn leg_odometry_recovers_a_known_body_motion() {
+    use hexapod_kinematics::nalgebra::{Rotation2, Vector2};
+    let robot = Robot::seed();
+    let before = robot.standing_angles().unwrap();
+    let feet = robot.feet_in_body(&before);
+    for (d, psi) in [
+        (Vector2::new(0.01, 0.0), 0.0),
+        (Vector2::new(0.004, -0.003), 0.02),
+        (Vector2::zeros(), -0.03),
+    ] {
+        // Feet fixed on the floor, seen from the moved body: R(−ψ)(p − d).
+        let r = Rotation2::new(-psi);
+        let after_feet = feet.map(|p| {
+            let xy = r * (p.xy() - d);
+            hexapod_kinematics::nalgebra::Vector3::new(xy.x, xy.y, p.z)
+        });
+        let after = robot.ik_body(&after_feet).unwrap();
+        let (got_d, got_psi) = robot
+            .leg_odometry(&before, &after, &[true, false, true, false, true, false])
+            .unwrap();
+        assert!((got_d - d).norm() < 1e-9, "{got_d} vs {d}");
+        assert!((got_psi - psi).abs() < 1e-9);
+    }
+    assert!(
+        robot
+            .leg_odometry(&before, &before, &[true, true, false, false, false, false])
+            .is_none()
+    );
+}

@@ -30,6 +30,7 @@ pub mod line_tracker;
 pub mod mission;
 pub mod motion;
 pub mod transfer;
+pub mod view;
 
 pub use astar::{Graph, PlanError, Route, TraceEntry, TraceStep};
 pub use course::{
@@ -40,3 +41,4 @@ pub use line_tracker::{LineTracker, LineTrackerConfig};
 pub use mission::{Goal, Mission, MissionConfig, MissionOutput, MissionStatus, Perception};
 pub use motion::{MotionCommand, MotionConfig, MotionManager, MotionOutput, MotionStatus};
 pub use transfer::{Action, QueuedCommand, StopCriterion};
+pub use view::LineView;
