@@ -111,6 +111,11 @@ struct Cli {
     #[arg(long, default_value_t = 0.06)]
     step: f64,
 
+    /// Foot friction in simulation: `viscous` (the seed's model, the default; loaded feet creep,
+    /// App. G.3's wobble) or `stick-slip` (Coulomb with an anchor spring: feet grip).
+    #[arg(long, default_value = "viscous", value_parser = ["viscous", "stick-slip"])]
+    friction: String,
+
     /// Write an MCAP log of the run (Foxglove opens it as is). Default with `--sim`:
     /// `hexapod-sim.mcap` in the working directory; `--log none` writes none.
     #[arg(long, value_name = "FILE.mcap")]
@@ -356,6 +361,11 @@ fn sim(cli: &Cli, robot: Robot) -> Result<()> {
         control_hz: cli.rate,
         dt_s: cli.dt,
         step_length_m: cli.step,
+        friction: if cli.friction == "viscous" {
+            hexapod_sim::FrictionModel::Viscous
+        } else {
+            hexapod_sim::FrictionModel::StickSlip
+        },
         progress: !cli.quiet,
         log: match &cli.log {
             Some(p) if p.as_os_str() == "none" => None,

@@ -34,6 +34,8 @@ pub struct SimOptions {
     pub dt_s: f64,
     /// Stride while following the line, m per step.
     pub step_length_m: f64,
+    /// Foot friction model.
+    pub friction: hexapod_sim::FrictionModel,
     /// Print progress lines.
     pub progress: bool,
     /// Write an MCAP log here.
@@ -127,10 +129,11 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         .robot
         .standing_angles()
         .context("the robot cannot stand on its normal foot positions")?;
-    let params = SimParams {
+    let mut params = SimParams {
         dt_s: o.dt_s,
         ..SimParams::default()
     };
+    params.contact.friction = o.friction;
     let model = ThesisModel::new(o.robot.clone(), params, pose, q0).context("the simulator")?;
     let renderer = Renderer::new(cam, RenderOptions::realistic());
     let mut robot = SimulatedRobot::new(model, o.course.clone(), renderer);
