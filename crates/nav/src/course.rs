@@ -987,6 +987,7 @@ fn parse_queue(
             max_distance_m: c.max_distance_m,
             max_time_s: c.max_time_s,
             done_at_bound: false,
+            min_distance_m: None,
         });
     }
     Ok(out)

@@ -284,6 +284,7 @@ impl TransferManager {
             max_distance_m: q.max_distance_m,
             max_time_s: q.max_time_s,
             done_at_bound: q.done_at_bound,
+            min_distance_m: q.min_distance_m,
         }
     }
 

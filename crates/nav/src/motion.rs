@@ -66,6 +66,8 @@ pub struct MotionCommand {
     pub max_time_s: Option<f64>,
     /// The distance bound completes the command instead of failing it.
     pub done_at_bound: bool,
+    /// The stop criterion counts only after this distance, m.
+    pub min_distance_m: Option<f64>,
 }
 
 impl MotionCommand {
@@ -76,6 +78,7 @@ impl MotionCommand {
             max_distance_m: None,
             max_time_s: None,
             done_at_bound: false,
+            min_distance_m: None,
         }
     }
 }
@@ -374,6 +377,10 @@ impl MotionManager {
         self.turned_rad += p.turned_rad;
 
         if let Some(c) = self.command.until
+            && self
+                .command
+                .min_distance_m
+                .is_none_or(|m| self.forward_m >= m)
             && self.criterion_met(c)
         {
             return self.finish(MotionStatus::Done);

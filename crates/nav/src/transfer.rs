@@ -92,6 +92,9 @@ pub struct QueuedCommand {
     /// Reaching the distance bound completes the command instead of failing it: a crossroad
     /// whose branches stay out of the camera's narrow view is passed by dead reckoning.
     pub done_at_bound: bool,
+    /// The stop criterion counts only after this distance, m: a line lost at a curve early on
+    /// the edge is a line to search for, not the edge's end.
+    pub min_distance_m: Option<f64>,
 }
 
 impl QueuedCommand {
@@ -102,7 +105,14 @@ impl QueuedCommand {
             max_distance_m: None,
             max_time_s: None,
             done_at_bound: false,
+            min_distance_m: None,
         }
+    }
+
+    /// Count the stop criterion only after `m` metres.
+    pub fn with_min_distance(mut self, m: f64) -> Self {
+        self.min_distance_m = Some(m);
+        self
     }
 
     pub fn with_max_distance(mut self, m: f64) -> Self {
@@ -151,8 +161,9 @@ pub enum EdgeEnd {
 ///   a crossroad (then [`CROSSROAD_APPROACH_M`] more along the line), the line's end at a dead
 ///   end, or, where two tapes meet in line, the edge's length; a crossroad not seen within
 ///   1.15 × the length + 0.5 m of dead reckoning counts as reached (its branches can stay out of
-///   the camera's narrow view when the robot arrives on a curve), a line end not seen within
-///   1.3 × the length + 1 m fails (the robot is then lost);
+///   the camera's narrow view when the robot arrives on a curve), a line end counts only after
+///   half the length (a line lost earlier, at a curve, is searched for) and fails if not seen
+///   within 1.3 × the length + 1 m (the robot is then lost);
 /// * an edge without tape: turn to face the far node, walk blind the straight distance; when the
 ///   end node has tape, stop [`SEEK_MARGIN_M`] short, seek the line for [`SEEK_DISTANCE_M`] and
 ///   stop on it.
@@ -180,7 +191,8 @@ pub fn default_queue(
             }
             EdgeEnd::LineEnd => q.push(
                 QueuedCommand::new(Action::FollowLine, Some(StopCriterion::LineLost))
-                    .with_max_distance(bound),
+                    .with_max_distance(bound)
+                    .with_min_distance(0.5 * length_m),
             ),
             EdgeEnd::PassThrough | EdgeEnd::Untaped => q.push(QueuedCommand::new(
                 Action::FollowLine,

@@ -199,6 +199,35 @@ fn a_crossroad_never_seen_is_passed_at_the_bound_when_allowed() {
 }
 
 #[test]
+fn a_line_lost_before_the_minimum_distance_is_searched_for_not_taken_as_the_end() {
+    let mut m = motion();
+    let mut cmd = MotionCommand::new(MotionAction::FollowLine, Some(StopCriterion::LineLost));
+    cmd.min_distance_m = Some(1.0);
+    m.start(cmd);
+    let mut g = GaitCommand::STOP;
+    let mut statuses = Vec::new();
+    for tick in 0..400 {
+        // The line disappears after 0.2 m of travel and never comes back.
+        let line = if m.forward_m() < 0.2 && tick < 200 {
+            on_line()
+        } else {
+            None
+        };
+        let out = m.step(&perception(line, false, &g), DT);
+        g = out.gait;
+        statuses.push(out.status);
+        if matches!(out.status, MotionStatus::Done | MotionStatus::Failed(_)) {
+            break;
+        }
+    }
+    assert!(
+        statuses.contains(&MotionStatus::Recovering),
+        "a search, not the edge's end"
+    );
+    assert!(!statuses.contains(&MotionStatus::Done));
+}
+
+#[test]
 fn crossroad_criterion_ignores_the_crossroad_being_left() {
     let mut m = motion();
     m.start(MotionCommand::new(
