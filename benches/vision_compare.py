@@ -1,10 +1,12 @@
 #!/usr/bin/env python3
-"""Vision speed against OpenCV on the same frames, in the same run, one thread.
+"""Vision speed against OpenCV and imageproc on the same frames, in the same run, one thread.
 
 Runs `cargo bench --bench vision` (which renders the seed course through the simulated camera,
 times our detector per stage and writes its frames and figures), then times OpenCV's
-GaussianBlur (5x5, sigma 1.4) + Canny on the red channel of the very same frames and prints the
-ratios. OpenCV comes from pip (opencv-python-headless) into target/bench-venv if it is missing.
+GaussianBlur (5x5, sigma 1.4) + Canny and imageproc's canny (its own Gaussian, sigma 1.4) on
+the red channel of the very same frames, and prints the ratios. OpenCV comes from pip
+(opencv-python-headless) into target/bench-venv if it is missing; imageproc is built from
+benches/imageproc, a crate of its own outside the project's build.
 
     python3 benches/vision_compare.py
 """
@@ -48,9 +50,16 @@ def main():
     subprocess.run(["cargo", "bench", "--bench", "vision"], cwd=ROOT, env=env, check=True)
     ours = json.loads(figures.read_text())
 
+    proc = subprocess.run(
+        ["cargo", "run", "--release", "--quiet", "--manifest-path",
+         str(ROOT / "benches" / "imageproc" / "Cargo.toml"), "--", str(frames)],
+        cwd=ROOT, check=True, capture_output=True, text=True)
+    imageproc = json.loads(proc.stdout)
+
     cv2.setNumThreads(1)
     print("\nOpenCV GaussianBlur 5x5 s1.4 + Canny, one thread, median per frame (µs):")
-    print(f"{'size':<10} {'OpenCV':>10} {'our edges':>10} {'ratio':>7} {'our total':>10} {'ratio':>7}")
+    print(f"{'size':<10} {'OpenCV':>10} {'imageproc':>10} {'our edges':>10} {'vs CV':>7} "
+          f"{'vs ip':>7} {'our total':>10} {'vs CV':>7}")
     for name, fig in ours.items():
         paths = sorted(frames.glob(f"{fig['input']}_*.png"))
         imgs = []
@@ -69,7 +78,10 @@ def main():
                 cv2.Canny(blur, 50, 120, L2gradient=False)
             times.append((time.perf_counter() - start) / reps * 1e6)
         cv = statistics.median(times)
-        print(f"{name:<10} {cv:>10.1f} {fig['edges_us']:>10.1f} {cv / fig['edges_us']:>6.2f}x "
+        key = name.replace("×", "x")
+        ip = imageproc.get(key, float("nan"))
+        print(f"{name:<10} {cv:>10.1f} {ip:>10.1f} {fig['edges_us']:>10.1f} "
+              f"{cv / fig['edges_us']:>6.2f}x {ip / fig['edges_us']:>6.2f}x "
               f"{fig['total_us']:>10.1f} {cv / fig['total_us']:>6.2f}x")
     print("\nratio > 1: ours is faster. 'our total' includes reference generation and goals.")
 

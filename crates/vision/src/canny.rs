@@ -199,8 +199,8 @@ fn extract_with(
             .zip(r0.chunks_exact(6))
             .zip(r1.chunks_exact(6))
         {
-            let sum = value(&a[..3]) + value(&a[3..]) + value(&b[..3]) + value(&b[3..]);
-            *d = ((sum + 2) / 4) as u8;
+            let sum = value(a) + value(&a[3..]) + value(b) + value(&b[3..]);
+            *d = ((sum + 2) >> 2) as u8;
         }
         if width % 2 == 1 {
             let (a, b) = (&r0[6 * pairs..], &r1[6 * pairs..]);
@@ -442,8 +442,14 @@ pub fn hysteresis(classes: &[u8], w: usize, h: usize, edges: &mut Vec<u8>, stack
         return;
     }
     let n8 = neighbours(w);
+    // Skip words of eight pixels without a strong one (classes are 0, 1 or 2: bit 1 is strong).
+    const STRONG_BITS: u64 = 0x0202_0202_0202_0202;
     for (block, chunk) in classes.chunks(8).enumerate() {
-        if chunk.iter().fold(0, |a, &c| a | c) & STRONG == 0 {
+        let word = match <[u8; 8]>::try_from(chunk) {
+            Ok(b) => u64::from_ne_bytes(b),
+            Err(_) => chunk.iter().fold(0u64, |a, &c| a | c as u64),
+        };
+        if word & STRONG_BITS == 0 {
             continue;
         }
         for (k, &c) in chunk.iter().enumerate() {

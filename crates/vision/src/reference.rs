@@ -263,7 +263,11 @@ impl Reference {
             let word = &edges[base..end];
             let chunk_start = base;
             base = end;
-            if word.iter().fold(0u8, |a, &e| a | e) == 0 {
+            let any = match <[u8; 8]>::try_from(word) {
+                Ok(b) => u64::from_ne_bytes(b) != 0,
+                Err(_) => word.iter().any(|&e| e != 0),
+            };
+            if !any {
                 continue;
             }
             for start in chunk_start..end {
