@@ -151,6 +151,33 @@ pub const NOT_EDGE: u8 = 0;
 pub const WEAK: u8 = 1;
 pub const STRONG: u8 = 2;
 
+/// Define a function whose body is compiled twice: for the baseline target and for AVX2, chosen
+/// at run time (the check is cached by the standard library). The code is the same; the wider
+/// vectors make the per-pixel stages about twice as fast where the CPU has them.
+macro_rules! multiversion {
+    ($(#[$m:meta])* pub fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? $body:block) => {
+        $(#[$m])*
+        pub fn $name($($arg: $ty),*) $(-> $ret)? {
+            #[inline(always)]
+            #[allow(clippy::too_many_arguments)]
+            fn imp($($arg: $ty),*) $(-> $ret)? $body
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx2")]
+                #[allow(clippy::too_many_arguments)]
+                fn avx2($($arg: $ty),*) $(-> $ret)? {
+                    imp($($arg),*)
+                }
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: the CPU has AVX2, checked just above.
+                    return unsafe { avx2($($arg),*) };
+                }
+            }
+            imp($($arg),*)
+        }
+    };
+}
+
 /// Extract the channel into `out` (w × h), optionally averaging 2 × 2 blocks (an odd last row or
 /// column averages what there is, its samples counted twice). Returns the output size.
 pub fn extract(
@@ -210,6 +237,7 @@ fn extract_with(
     (w, h)
 }
 
+multiversion! {
 /// 5 × 5 Gaussian with replicated borders, rounded to u8 (`(Σ w I + 79) / 159`). `row` is
 /// scratch. Works in u16 (the largest sum, 159 × 255, fits), which vectorizes well.
 pub fn gaussian(src: &[u8], w: usize, h: usize, out: &mut Vec<u8>, row: &mut Vec<u16>) {
@@ -289,7 +317,9 @@ pub fn gaussian(src: &[u8], w: usize, h: usize, out: &mut Vec<u8>, row: &mut Vec
         }
     }
 }
+}
 
+multiversion! {
 /// Sobel gradients (eqs. 12.2–12.4): `gx`, `gy` and the magnitude |Gx| + |Gy|, zero on the
 /// one-pixel border. Returns the largest magnitude. `scratch` holds two rows.
 pub fn sobel(
@@ -362,6 +392,7 @@ pub fn sobel(
     }
     max
 }
+}
 
 /// Pixel-index offset of the neighbour along each direction in a frame `w` wide.
 fn offsets(w: usize) -> [isize; 8] {
@@ -373,6 +404,7 @@ fn offsets(w: usize) -> [isize; 8] {
     o
 }
 
+multiversion! {
 /// Non-maximum suppression and double threshold in one pass (§12.2.4–12.2.5): for each pixel
 /// with a magnitude ≥ `low` the direction is looked up (into `dir`; other pixels keep 0), and
 /// the pixel is kept if its magnitude is at least its neighbours' along the gradient (strictly
@@ -382,7 +414,6 @@ fn offsets(w: usize) -> [isize; 8] {
 /// so every pixel next to it would pass the comparison and the frame's second row would fill
 /// with a run of spurious maxima, and the replicated border of the Gaussian bends edges there.
 /// Reference generation continues the edges onto the border instead.
-#[allow(clippy::too_many_arguments)]
 pub fn suppress(
     mag: &[u16],
     gx: &[i16],
@@ -430,7 +461,9 @@ pub fn suppress(
         }
     }
 }
+}
 
+multiversion! {
 /// Hysteresis (§12.2.6): strong pixels and the weak pixels 8-connected to them become edges
 /// (1); everything else 0. `stack` is scratch. Classes are zero within two pixels of the
 /// border (see [`suppress`]), so neighbours need no bounds checks.
@@ -470,6 +503,7 @@ pub fn hysteresis(classes: &[u8], w: usize, h: usize, edges: &mut Vec<u8>, stack
             }
         }
     }
+}
 }
 
 /// Pixel-index offsets of the 8 neighbours in a frame `w` wide.
