@@ -7,7 +7,9 @@
 //! - `/sim/truth`: ground-truth pose, ZMP margin and foot contacts (simulation);
 //! - `/gait/command`: the command the mission asked for and the one the gait granted;
 //! - `/vision/goals`: the detected goal points, image px and floor m;
-//! - `/mission/status`: goal, edge and command indices and the state.
+//! - `/mission/status`: goal, edge and command indices and the state;
+//! - `/run/config` (once) and `/controller/input` (every tick): what the controller was given,
+//!   so `hexapodd replay` can run it again and compare its outputs bit for bit.
 //!
 //! Every channel carries a JSON Schema: Foxglove's published one for `foxglove.FrameTransform`,
 //! generated from the Rust types (schemars) for the project's own topics.
@@ -44,7 +46,7 @@ pub struct Truth {
 }
 
 /// A gait command (v per step, φ, θ per step; m and rad).
-#[derive(Debug, Clone, Copy, Serialize, JsonSchema)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize, JsonSchema)]
 pub struct Command {
     pub step_length_m: f64,
     pub direction_rad: f64,
@@ -52,7 +54,7 @@ pub struct Command {
 }
 
 /// What the mission asked and what the gait granted.
-#[derive(Debug, Clone, Copy, Serialize, JsonSchema)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize, JsonSchema)]
 pub struct GaitRecord {
     pub time_s: f64,
     pub requested: Command,
@@ -86,9 +88,43 @@ pub struct MissionRecord {
     pub command: Option<usize>,
 }
 
+/// What a run was started with: enough to rebuild the controller for a replay.
+#[derive(Debug, Clone, Serialize, serde::Deserialize, JsonSchema)]
+pub struct RunConfig {
+    pub robot_toml: String,
+    pub course_toml: String,
+    pub gait_toml: String,
+    pub start: u32,
+    /// Node ids, or edge names.
+    pub goals: Vec<String>,
+    pub step_length_m: f64,
+    pub control_hz: f64,
+}
+
+/// The controller's inputs of one tick: the detection it saw (if a frame arrived) and the joint
+/// angles and foot contacts it observed after the period.
+#[derive(Debug, Clone, Copy, Serialize, serde::Deserialize, JsonSchema)]
+pub struct ControllerInput {
+    pub tick: u64,
+    pub time_s: f64,
+    pub seen: Option<Seen>,
+    pub measured: [[f64; 3]; 6],
+    pub contact: [bool; 6],
+}
+
+/// A detection as the controller takes it: goal points in image px and the crossroad flag.
+#[derive(Debug, Clone, Copy, Serialize, serde::Deserialize, JsonSchema)]
+pub struct Seen {
+    pub count: usize,
+    pub image_px: [[f64; 2]; MAX_GOALS],
+    pub crossroad: bool,
+}
+
 /// One record from the loop.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub enum Record {
+    Config(Box<RunConfig>),
+    Input(ControllerInput),
     Truth(Truth),
     Gait(GaitRecord),
     Vision(VisionRecord),
@@ -221,6 +257,16 @@ fn write_log(out: BufWriter<File>, rx: Receiver<Record>, path: String) -> Result
         &schema(schemars::schema_for!(MissionRecord)),
         "/mission/status",
     )?;
+    let config = channel(
+        "hexapod.RunConfig",
+        &schema(schemars::schema_for!(RunConfig)),
+        "/run/config",
+    )?;
+    let input = channel(
+        "hexapod.ControllerInput",
+        &schema(schemars::schema_for!(ControllerInput)),
+        "/controller/input",
+    )?;
     let mut seq = 0u32;
     let mut written = 0u64;
     let mut put = |w: &mut mcap::Writer<BufWriter<File>>, ch: u16, t: f64, data: &[u8]| {
@@ -238,6 +284,18 @@ fn write_log(out: BufWriter<File>, rx: Receiver<Record>, path: String) -> Result
     };
     for r in rx {
         let res = match r {
+            Record::Config(c) => put(
+                &mut w,
+                config,
+                0.0,
+                &serde_json::to_vec(&c).unwrap_or_default(),
+            ),
+            Record::Input(i) => put(
+                &mut w,
+                input,
+                i.time_s,
+                &serde_json::to_vec(&i).unwrap_or_default(),
+            ),
             Record::Truth(t) => {
                 let (cr, sr) = ((t.rpy[0] / 2.0).cos(), (t.rpy[0] / 2.0).sin());
                 let (cp, sp) = ((t.rpy[1] / 2.0).cos(), (t.rpy[1] / 2.0).sin());

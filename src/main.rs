@@ -6,6 +6,7 @@ mod controller;
 mod hardware;
 mod log;
 mod perception;
+mod replay;
 mod run;
 
 use std::path::PathBuf;
@@ -140,6 +141,12 @@ enum Command {
     Pose,
     /// Print the robot description in effect, as TOML.
     Config,
+    /// Feed a simulation log's recorded inputs back through the controller and check that every
+    /// output matches the log bit for bit; reports the first divergence.
+    Replay {
+        /// An MCAP log written by `hexapodd --sim`.
+        log: PathBuf,
+    },
     /// With `--serial PORT`: find each servo's centre pulse and direction interactively (one
     /// command per line on stdin: + - ++ -- to move the centre, t to test the direction, r to
     /// reverse it, n/p for the next/previous servo, s to save, q to quit).
@@ -314,36 +321,77 @@ fn read(path: &PathBuf) -> Result<String> {
     std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))
 }
 
-fn mission_inputs(
-    cli: &Cli,
-) -> Result<(
-    hexapod_nav::Course,
-    hexapod_gait::GaitConfig,
-    Vec<hexapod_nav::Goal>,
-)> {
-    let course = match &cli.course {
-        Some(p) => hexapod_nav::Course::load(p)?,
-        None => hexapod_nav::Course::seed(),
-    };
-    let gait = match &cli.gait {
-        Some(p) => hexapod_gait::GaitConfig::parse(&read(p)?, &p.display().to_string())?,
-        None => hexapod_gait::GaitConfig::default_gait(),
-    };
-    let goals = match &cli.goals {
-        Some(g) => g
-            .iter()
-            .map(|s| match s.trim().parse::<u32>() {
-                Ok(n) => hexapod_nav::Goal::Node(n),
-                Err(_) => hexapod_nav::Goal::Edge(s.trim().to_owned()),
-            })
-            .collect(),
-        None => [8, 15, 11, 16].map(hexapod_nav::Goal::Node).to_vec(),
-    };
-    Ok((course, gait, goals))
+/// The course, gait and goals of a mission, with the texts they were read from.
+struct MissionInputs {
+    course: hexapod_nav::Course,
+    course_toml: String,
+    gait: hexapod_gait::GaitConfig,
+    gait_toml: String,
+    goals: Vec<hexapod_nav::Goal>,
+    goal_names: Vec<String>,
 }
 
-fn sim(cli: &Cli, robot: Robot) -> Result<()> {
-    let (course, gait, goals) = mission_inputs(cli)?;
+fn mission_inputs(cli: &Cli) -> Result<MissionInputs> {
+    let (course, course_toml) = match &cli.course {
+        Some(p) => {
+            let text = read(p)?;
+            (
+                hexapod_nav::Course::parse(&text, &p.display().to_string())?,
+                text,
+            )
+        }
+        None => (
+            hexapod_nav::Course::seed(),
+            hexapod_nav::course::DEFAULT_COURSE_TOML.to_owned(),
+        ),
+    };
+    let (gait, gait_toml) = match &cli.gait {
+        Some(p) => {
+            let text = read(p)?;
+            (
+                hexapod_gait::GaitConfig::parse(&text, &p.display().to_string())?,
+                text,
+            )
+        }
+        None => (
+            hexapod_gait::GaitConfig::default_gait(),
+            hexapod_gait::DEFAULT_GAIT_TOML.to_owned(),
+        ),
+    };
+    let goal_names: Vec<String> = match &cli.goals {
+        Some(g) => g.iter().map(|s| s.trim().to_owned()).collect(),
+        None => ["8", "15", "11", "16"].map(String::from).to_vec(),
+    };
+    Ok(MissionInputs {
+        course,
+        course_toml,
+        gait,
+        gait_toml,
+        goals: goal_names.iter().map(|s| parse_goal(s)).collect(),
+        goal_names,
+    })
+}
+
+/// A goal: a node id, or else an edge name.
+fn parse_goal(s: &str) -> hexapod_nav::Goal {
+    match s.parse::<u32>() {
+        Ok(n) => hexapod_nav::Goal::Node(n),
+        Err(_) => hexapod_nav::Goal::Edge(s.to_owned()),
+    }
+}
+
+fn sim(cli: &Cli, robot: Robot, robot_cfg: &RobotConfig) -> Result<()> {
+    let m = mission_inputs(cli)?;
+    let config = log::RunConfig {
+        robot_toml: robot_cfg.to_toml(),
+        course_toml: m.course_toml.clone(),
+        gait_toml: m.gait_toml.clone(),
+        start: cli.start,
+        goals: m.goal_names.clone(),
+        step_length_m: cli.step,
+        control_hz: cli.rate,
+    };
+    let (course, gait, goals) = (m.course, m.gait, m.goals);
     if !(cli.rate.is_finite() && cli.rate > 0.0) {
         anyhow::bail!("--rate: expected a control rate > 0 Hz, found {}", cli.rate);
     }
@@ -372,6 +420,7 @@ fn sim(cli: &Cli, robot: Robot) -> Result<()> {
             Some(p) => Some(p.clone()),
             None => Some(PathBuf::from("hexapod-sim.mcap")),
         },
+        config,
     };
     let summary = run::simulate(options)?;
     println!("{summary}");
@@ -396,7 +445,8 @@ fn serial(cli: &Cli, robot: Robot, port: &str) -> Result<()> {
         c.baud = b;
         servos = hexapod_driver::Servos::new(c, "--baud")?;
     }
-    let (course, gait, goals) = mission_inputs(cli)?;
+    let m = mission_inputs(cli)?;
+    let (course, gait, goals) = (m.course, m.gait, m.goals);
     let source: Option<Box<dyn hexapod_driver::FrameSource>> = match (&cli.frames, &cli.camera) {
         (Some(dir), _) => Some(Box::new(hexapod_driver::DirectoryFrames::new(dir, 15.0)?)),
         (None, Some(cam)) => {
@@ -456,7 +506,7 @@ fn serial(cli: &Cli, robot: Robot, port: &str) -> Result<()> {
 fn run(cli: Cli) -> Result<()> {
     let (robot, cfg) = load(&cli.robot)?;
     if cli.sim {
-        return sim(&cli, robot);
+        return sim(&cli, robot, &cfg);
     }
     if let Some(Command::Calibrate { out }) = &cli.command {
         let port = cli
@@ -479,6 +529,23 @@ fn run(cli: Cli) -> Result<()> {
         Command::Config => {
             print!("{}", cfg.to_toml());
             Ok(())
+        }
+        Command::Replay { log } => {
+            let r = replay::replay(&log)?;
+            match r.divergence {
+                None => {
+                    println!(
+                        "{}: replayed {} ticks: every output matches",
+                        log.display(),
+                        r.ticks
+                    );
+                    Ok(())
+                }
+                Some((tick, what)) => anyhow::bail!(
+                    "{}: the replay diverges at tick {tick} {what}",
+                    log.display()
+                ),
+            }
         }
         Command::Calibrate { .. } => {
             anyhow::bail!("calibrate needs the board's port: hexapodd --serial PORT calibrate")

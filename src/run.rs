@@ -40,6 +40,14 @@ pub struct SimOptions {
     pub progress: bool,
     /// Write an MCAP log here.
     pub log: Option<std::path::PathBuf>,
+    /// The configuration texts, recorded in the log for `hexapodd replay`.
+    pub config: mcap_log::RunConfig,
+}
+
+/// The simulated camera: the physical pinhole fitted to the seed's calibration, at 176 × 143.
+pub fn sim_camera() -> Result<hexapod_sim::PinholeCamera> {
+    let (cam, _) = seed_camera().context("fitting the simulated camera")?;
+    Ok(cam.scaled(0.5, 176, 143))
 }
 
 /// The summary printed at the end and written with `--summary`.
@@ -103,8 +111,7 @@ impl std::fmt::Display for Summary {
 /// Run the mission in simulation.
 pub fn simulate(o: SimOptions) -> Result<Summary> {
     let course = Arc::new(o.course.clone());
-    let (cam, _) = seed_camera().context("fitting the simulated camera")?;
-    let cam = cam.scaled(0.5, 176, 143);
+    let cam = sim_camera()?;
     let mut controller = Controller::new(
         &o.robot,
         course.clone(),
@@ -145,6 +152,9 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         Some(p) => Some(Logger::start(p, 4096, true)?),
         None => None,
     };
+    if let Some(l) = &mut logger {
+        l.log(Record::Config(Box::new(o.config.clone())));
+    }
     let wall = Instant::now();
     let goals_total = o.goals.len();
     let (mut frames, mut frames_with_line) = (0u64, 0u64);
@@ -159,17 +169,24 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
     let mut last_print = -10.0;
     let mut last_mission = None;
     let steps = (o.duration_s * o.control_hz).ceil() as u64;
-    for _ in 0..steps {
+    for tick in 0..steps {
+        let mut seen = None;
         if robot.latest_frame(&mut frame).context("camera")? {
             let d = detector.detect_frame(&frame)?;
             frames += 1;
             frames_with_line += !d.no_line() as u64;
-            controller.see(&d.goals_input, d.crossroad());
+            let count = d.goals_input.len().min(mcap_log::MAX_GOALS);
+            controller.see(&d.goals_input[..count], d.crossroad());
+            let mut image_px = [[0.0; 2]; mcap_log::MAX_GOALS];
+            for (dst, g) in image_px.iter_mut().zip(&d.goals_input) {
+                *dst = [g.x, g.y];
+            }
+            seen = Some(mcap_log::Seen {
+                count,
+                image_px,
+                crossroad: d.crossroad(),
+            });
             if let Some(l) = &mut logger {
-                let mut image_px = [[0.0; 2]; mcap_log::MAX_GOALS];
-                for (dst, g) in image_px.iter_mut().zip(&d.goals_input) {
-                    *dst = [g.x, g.y];
-                }
                 l.log(Record::Vision(mcap_log::VisionRecord {
                     time_s: d.time_s,
                     count: d.goals_input.len().min(mcap_log::MAX_GOALS),
@@ -202,6 +219,15 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         robot.command(&joints).context("simulator")?;
         let s = robot.state();
         controller.observe(&s.joint_angles, Some(&s.in_contact));
+        if let Some(l) = &mut logger {
+            l.log(Record::Input(mcap_log::ControllerInput {
+                tick,
+                time_s: s.time_s,
+                seen,
+                measured: s.joint_angles,
+                contact: s.in_contact,
+            }));
+        }
         let xy = s.pose.position.xy();
         // Path length sampled every half second: the gait's sway is not distance walked.
         if (s.time_s / 0.5).floor() != ((s.time_s - period) / 0.5).floor() {

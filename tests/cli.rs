@@ -477,3 +477,55 @@ fn ctrl_c_stands_the_robot_down_and_frees_the_servos() {
     freed.dedup();
     assert_eq!(freed.len(), 18, "{freed:?}");
 }
+
+#[test]
+fn replay_reproduces_a_sim_run_and_rejects_damaged_logs() {
+    let dir = std::env::temp_dir().join(format!("hexapodd-replay-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let course = concat!(env!("CARGO_MANIFEST_DIR"), "/config/test_course.toml");
+    let log = dir.join("run.mcap");
+    hexapodd(&[
+        "--sim",
+        "--course",
+        course,
+        "--goals",
+        "1",
+        "--duration",
+        "8",
+        "--dt",
+        "0.002",
+        "--quiet",
+        "--log",
+        log.to_str().unwrap(),
+    ]);
+    let out = hexapodd(&["replay", log.to_str().unwrap()]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("replayed 400 ticks: every output matches"),
+        "{stdout}"
+    );
+    let bytes = std::fs::read(&log).unwrap();
+    // Truncated, and a garbage chunk in the middle: one clear line each, never a panic.
+    let truncated = dir.join("truncated.mcap");
+    std::fs::write(&truncated, &bytes[..bytes.len() / 2]).unwrap();
+    let mut garbled = bytes.clone();
+    let mid = garbled.len() / 2;
+    for b in &mut garbled[mid..mid + 64] {
+        *b ^= 0x5A;
+    }
+    let garbage = dir.join("garbage.mcap");
+    std::fs::write(&garbage, &garbled).unwrap();
+    for bad in [&truncated, &garbage] {
+        let out = hexapodd(&["replay", bad.to_str().unwrap()]);
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+        assert!(err.contains(bad.to_str().unwrap()), "{err}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
