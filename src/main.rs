@@ -122,6 +122,11 @@ struct Cli {
     #[arg(long, value_name = "FILE.mcap")]
     log: Option<PathBuf>,
 
+    /// With --sim: pace the loop to the wall clock on absolute deadlines (default: as fast as
+    /// possible) and report the loop period jitter.
+    #[arg(long)]
+    realtime: bool,
+
     /// Write the run's summary as JSON.
     #[arg(long, value_name = "FILE")]
     summary: Option<PathBuf>,
@@ -421,6 +426,7 @@ fn sim(cli: &Cli, robot: Robot, robot_cfg: &RobotConfig) -> Result<()> {
             None => Some(PathBuf::from("hexapod-sim.mcap")),
         },
         config,
+        realtime: cli.realtime,
     };
     let summary = run::simulate(options)?;
     println!("{summary}");

@@ -42,6 +42,8 @@ pub struct SimOptions {
     pub log: Option<std::path::PathBuf>,
     /// The configuration texts, recorded in the log for `hexapodd replay`.
     pub config: mcap_log::RunConfig,
+    /// Pace the loop to the wall clock (absolute deadlines) instead of running flat out.
+    pub realtime: bool,
 }
 
 /// The simulated camera: the physical pinhole fitted to the seed's calibration, at 176 × 143.
@@ -65,6 +67,10 @@ pub struct Summary {
     pub tape_distance_max_m: f64,
     pub zmp_margin_min_m: f64,
     pub deadline_misses: u64,
+    /// With `--realtime`: loop period percentiles, ms.
+    pub period_p50_ms: Option<f64>,
+    pub period_p99_ms: Option<f64>,
+    pub period_max_ms: Option<f64>,
     pub log_messages: u64,
     pub log_dropped: u64,
     pub frames: u64,
@@ -101,6 +107,14 @@ impl std::fmt::Display for Summary {
             self.replans,
             self.deadline_misses
         )?;
+        if let (Some(a), Some(b), Some(c)) =
+            (self.period_p50_ms, self.period_p99_ms, self.period_max_ms)
+        {
+            write!(
+                f,
+                "\nloop period jitter: p50 {a:.3} ms, p99 {b:.3} ms, max {c:.3} ms"
+            )?;
+        }
         if let Some(p) = &self.log_path {
             write!(f, "\nlog: {p}")?;
         }
@@ -169,7 +183,24 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
     let mut last_print = -10.0;
     let mut last_mission = None;
     let steps = (o.duration_s * o.control_hz).ceil() as u64;
+    let mut periods: Vec<f64> = Vec::with_capacity(if o.realtime { steps as usize } else { 0 });
+    let (mut misses, mut last_tick) = (0u64, Instant::now());
+    let tick_period = std::time::Duration::from_secs_f64(period);
     for tick in 0..steps {
+        if o.realtime {
+            let deadline = wall + tick_period * tick as u32;
+            let now = Instant::now();
+            if now > deadline + tick_period {
+                misses += 1;
+            } else if now < deadline {
+                std::thread::sleep(deadline - now);
+            }
+            let t = Instant::now();
+            if tick > 0 {
+                periods.push((t - last_tick).as_secs_f64() * 1e3);
+            }
+            last_tick = t;
+        }
         let mut seen = None;
         if robot.latest_frame(&mut frame).context("camera")? {
             let d = detector.detect_frame(&frame)?;
@@ -335,7 +366,10 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         },
         tape_distance_max_m: tape_max,
         zmp_margin_min_m: if zmp_min.is_finite() { zmp_min } else { 0.0 },
-        deadline_misses: 0,
+        deadline_misses: misses,
+        period_p50_ms: percentile(&mut periods, 0.5),
+        period_p99_ms: percentile(&mut periods, 0.99),
+        period_max_ms: percentile(&mut periods, 1.0),
         log_messages,
         log_dropped,
         frames,
@@ -344,6 +378,14 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         replans: controller.replans(),
         log_path,
     })
+}
+
+fn percentile(v: &mut [f64], q: f64) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    Some(v[((v.len() - 1) as f64 * q).round() as usize])
 }
 
 fn describe(status: &MissionStatus, course: &Course) -> String {

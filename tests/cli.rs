@@ -529,3 +529,36 @@ fn replay_reproduces_a_sim_run_and_rejects_damaged_logs() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn realtime_sim_reports_the_loop_period() {
+    let dir = std::env::temp_dir().join(format!("hexapodd-rt-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let summary = dir.join("s.json");
+    let course = concat!(env!("CARGO_MANIFEST_DIR"), "/config/test_course.toml");
+    let out = hexapodd(&[
+        "--sim",
+        "--course",
+        course,
+        "--goals",
+        "1",
+        "--duration",
+        "1",
+        "--dt",
+        "0.002",
+        "--realtime",
+        "--quiet",
+        "--log",
+        "none",
+        "--summary",
+        summary.to_str().unwrap(),
+    ]);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("loop period jitter"));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    let p50 = v["period_p50_ms"].as_f64().unwrap();
+    let max = v["period_max_ms"].as_f64().unwrap();
+    // Paced on 20 ms deadlines: the median period is the control period.
+    assert!((p50 - 20.0).abs() < 2.0 && max >= p50, "{v}");
+    std::fs::remove_dir_all(&dir).ok();
+}
