@@ -374,8 +374,103 @@ fn astar<'py>(
     Ok(d)
 }
 
+/// Walk the gait under a constant command on the simulator (the thesis model) for `duration` s:
+/// the time series `t` (N), body `position` (N×3, m) and `rpy` (N×3, rad), `joints` and
+/// `torques` (N×6×3), `foot_forces` (N×6×3, N, world frame), `in_contact` (N×6) and
+/// `zmp_margin` (N, m; NaN with no support), one sample per control period.
+#[pyfunction]
+#[pyo3(signature = (step_length, direction, rotation, duration, control_dt=0.02, sim_dt=0.002, stick_slip=false))]
+#[allow(clippy::too_many_arguments)]
+fn simulate<'py>(
+    py: Python<'py>,
+    step_length: f64,
+    direction: f64,
+    rotation: f64,
+    duration: f64,
+    control_dt: f64,
+    sim_dt: f64,
+    stick_slip: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    use hexapod_sim::{FrictionModel, SimParams, ThesisModel};
+    if !(duration.is_finite() && duration >= 0.0 && control_dt > 0.0 && sim_dt > 0.0) {
+        return Err(PyValueError::new_err(
+            "duration must be ≥ 0 s and the steps > 0 s",
+        ));
+    }
+    let robot = Robot::seed();
+    let cfg = GaitConfig::default_gait();
+    let cmd = GaitCommand {
+        step_length,
+        direction,
+        rotation,
+    };
+    let n = (duration / control_dt).round() as usize;
+    let result = py.detach(|| -> Result<_, String> {
+        let mut params = SimParams {
+            dt_s: sim_dt,
+            ..SimParams::default()
+        };
+        if stick_slip {
+            params.contact.friction = FrictionModel::StickSlip;
+        }
+        let mut model = ThesisModel::standing(robot.clone(), params).map_err(|e| e.to_string())?;
+        let mut gait = Generator::new(&robot, &cfg).map_err(|e| e.to_string())?;
+        let sub = (control_dt / sim_dt).round().max(1.0) as usize;
+        let mut t = Array1::zeros(n);
+        let mut position = Array2::zeros((n, 3));
+        let mut rpy = Array2::zeros((n, 3));
+        let mut joints = Array3::zeros((n, 6, 3));
+        let mut torques = Array3::zeros((n, 6, 3));
+        let mut forces = Array3::zeros((n, 6, 3));
+        let mut contact = Array2::from_elem((n, 6), false);
+        let mut margin = Array1::from_elem(n, f64::NAN);
+        for k in 0..n {
+            let q = gait
+                .step(&cmd, control_dt)
+                .map_err(|e| e.to_string())?
+                .joints;
+            for _ in 0..sub {
+                model.step(&q).map_err(|e| e.to_string())?;
+            }
+            let s = model.state();
+            t[k] = s.time_s;
+            for j in 0..3 {
+                position[(k, j)] = s.pose.position[j];
+            }
+            rpy[(k, 0)] = s.pose.roll;
+            rpy[(k, 1)] = s.pose.pitch;
+            rpy[(k, 2)] = s.pose.yaw;
+            for l in 0..6 {
+                for j in 0..3 {
+                    joints[(k, l, j)] = s.joint_angles[l][j];
+                    torques[(k, l, j)] = s.joint_torques[l][j];
+                    forces[(k, l, j)] = s.foot_forces[l][j];
+                }
+                contact[(k, l)] = s.in_contact[l];
+            }
+            if let Some(m) = s.stability_margin {
+                margin[k] = m;
+            }
+        }
+        Ok((t, position, rpy, joints, torques, forces, contact, margin))
+    });
+    let (t, position, rpy, joints, torques, forces, contact, margin) = result.map_err(err)?;
+    let d = PyDict::new(py);
+    d.set_item("t", t.into_pyarray(py))?;
+    d.set_item("position", position.into_pyarray(py))?;
+    d.set_item("rpy", rpy.into_pyarray(py))?;
+    d.set_item("joints", joints.into_pyarray(py))?;
+    d.set_item("torques", torques.into_pyarray(py))?;
+    d.set_item("foot_forces", forces.into_pyarray(py))?;
+    d.set_item("in_contact", contact.into_pyarray(py))?;
+    d.set_item("zmp_margin", margin.into_pyarray(py))?;
+    d.set_item("mass", robot.total_mass())?;
+    Ok(d)
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(ik, m)?)?;
     m.add_function(wrap_pyfunction!(fk, m)?)?;
     m.add_function(wrap_pyfunction!(standing, m)?)?;

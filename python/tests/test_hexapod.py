@@ -76,3 +76,16 @@ def test_a_mission_log_reads_into_arrays():
     assert truth["position"].shape[1] == 3
     assert np.all(np.diff(truth["time_s"]) > 0)
     assert "/tf" in topics and "/gait/command" in topics
+
+
+def test_simulated_walk_moves_forward_and_carries_its_weight():
+    standing = hexapod.sim.walk(0.0, 0.0, 0.0, duration=1.0)
+    # At rest the feet carry the weight (statics: the sum of vertical contact forces is m g).
+    fz = standing["foot_forces"][-10:, :, 2].sum(axis=1)
+    np.testing.assert_allclose(fz, standing["mass"] * 9.81, rtol=0.02)
+    w = hexapod.sim.walk(0.05, 0.0, 0.0, duration=6.0, stick_slip=True)
+    assert w["position"].shape == (300, 3) and w["joints"].shape == (300, 6, 3)
+    # Forward at most the commanded 0.10 m/s, and at least half of it after the ramp.
+    dx = w["position"][-1, 0] - w["position"][0, 0]
+    assert 0.25 < dx < 0.6, dx
+    assert np.nanmin(w["zmp_margin"][50:]) > -0.05

@@ -6,9 +6,10 @@ crates (the source of truth), and MCAP logs written by ``hexapodd`` as numpy arr
     hexapod.vision.detect(image)
     hexapod.gait.walk(0.05, 0.0, 0.0, duration=2.0)
     hexapod.nav.astar(0, 8)
+    hexapod.sim.walk(0.05, 0.0, 0.0, duration=5.0)
     hexapod.log.read("hexapod-sim.mcap")
 """
 
-from . import gait, kinematics, log, nav, vision
+from . import gait, kinematics, log, nav, sim, vision
 
-__all__ = ["gait", "kinematics", "log", "nav", "vision"]
+__all__ = ["gait", "kinematics", "log", "nav", "sim", "vision"]
