@@ -297,20 +297,21 @@ fn write_log(out: BufWriter<File>, rx: Receiver<Record>, path: String) -> Result
                 &serde_json::to_vec(&i).unwrap_or_default(),
             ),
             Record::Truth(t) => {
-                let (cr, sr) = ((t.rpy[0] / 2.0).cos(), (t.rpy[0] / 2.0).sin());
-                let (cp, sp) = ((t.rpy[1] / 2.0).cos(), (t.rpy[1] / 2.0).sin());
-                let (cy, sy) = ((t.rpy[2] / 2.0).cos(), (t.rpy[2] / 2.0).sin());
+                let pose = hexapod_kinematics::BodyPose::new(
+                    hexapod_kinematics::nalgebra::Vector3::from(t.position),
+                    t.rpy[2],
+                    t.rpy[1],
+                    t.rpy[0],
+                );
+                let q = hexapod_kinematics::nalgebra::UnitQuaternion::from_rotation_matrix(
+                    &pose.rotation(),
+                );
                 let tfm = serde_json::json!({
                     "timestamp": {"sec": (t.time_s.floor().max(0.0)) as u64, "nsec": ((t.time_s.fract().max(0.0)) * 1e9) as u64},
                     "parent_frame_id": "world",
                     "child_frame_id": "body",
                     "translation": {"x": t.position[0], "y": t.position[1], "z": t.position[2]},
-                    "rotation": {
-                        "x": sr * cp * cy - cr * sp * sy,
-                        "y": cr * sp * cy + sr * cp * sy,
-                        "z": cr * cp * sy - sr * sp * cy,
-                        "w": cr * cp * cy + sr * sp * sy,
-                    },
+                    "rotation": {"x": q.i, "y": q.j, "z": q.k, "w": q.w},
                 });
                 put(&mut w, tf, t.time_s, tfm.to_string().as_bytes()).and_then(|_| {
                     put(

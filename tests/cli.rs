@@ -9,6 +9,16 @@ fn hexapodd(args: &[&str]) -> std::process::Output {
         .expect("run hexapodd")
 }
 
+/// The small test course, for short missions.
+const TEST_COURSE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/config/test_course.toml");
+
+/// A fresh scratch directory for one test.
+fn scratch(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
 #[test]
 fn help_describes_the_commands() {
     let out = hexapodd(&["--help"]);
@@ -49,8 +59,7 @@ fn default_command_prints_the_standing_pose() {
 fn config_command_round_trips() {
     let out = hexapodd(&["config"]);
     assert!(out.status.success());
-    let dir = std::env::temp_dir().join(format!("hexapodd-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("hexapodd-cli");
     let path = dir.join("robot.toml");
     std::fs::write(&path, &out.stdout).unwrap();
     let again = hexapodd(&["--robot", path.to_str().unwrap()]);
@@ -65,8 +74,7 @@ fn config_command_round_trips() {
 
 #[test]
 fn bad_robot_file_exits_non_zero_with_one_line() {
-    let dir = std::env::temp_dir().join(format!("hexapodd-bad-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("hexapodd-bad");
     let path = dir.join("robot.toml");
     let text = hexapod_kinematics::DEFAULT_ROBOT_TOML.replacen(
         "mass_kg = 0.84121130",
@@ -103,8 +111,7 @@ fn tape_frame(path: &std::path::Path) {
 
 #[test]
 fn vision_prints_goal_points_and_writes_overlays() {
-    let dir = std::env::temp_dir().join(format!("hexapodd-vision-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("hexapodd-vision");
     let frame = dir.join("tape.png");
     tape_frame(&frame);
     let blank = dir.join("blank.ppm");
@@ -159,8 +166,7 @@ fn vision_prints_goal_points_and_writes_overlays() {
 
 #[test]
 fn vision_reports_a_bad_file_in_one_line() {
-    let dir = std::env::temp_dir().join(format!("hexapodd-vision-bad-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("hexapodd-vision-bad");
     let junk = dir.join("junk.png");
     std::fs::write(&junk, b"not an image at all").unwrap();
     for path in [junk.to_str().unwrap(), "/nonexistent/frame.png"] {
@@ -175,10 +181,9 @@ fn vision_reports_a_bad_file_in_one_line() {
 
 #[test]
 fn sim_mission_on_the_test_course_reaches_its_goal_and_writes_the_summary() {
-    let dir = std::env::temp_dir().join(format!("hexapodd-sim-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("hexapodd-sim");
     let summary = dir.join("summary.json");
-    let course = concat!(env!("CARGO_MANIFEST_DIR"), "/config/test_course.toml");
+    let course = TEST_COURSE;
     // The 2 ms step keeps the test short in a debug build; the App. G tests cover it.
     let out = hexapodd(&[
         "--sim",
@@ -238,9 +243,8 @@ fn sim_with_an_unknown_goal_fails_in_one_line() {
 
 #[test]
 fn sim_logs_are_byte_identical_across_runs() {
-    let dir = std::env::temp_dir().join(format!("hexapodd-log-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let course = concat!(env!("CARGO_MANIFEST_DIR"), "/config/test_course.toml");
+    let dir = scratch("hexapodd-log");
+    let course = TEST_COURSE;
     let mut logs = Vec::new();
     for k in 0..2 {
         let log = dir.join(format!("run{k}.mcap"));
@@ -355,8 +359,7 @@ fn serial_faults_end_in_one_line() {
 fn calibrate_moves_one_servo_and_saves_the_result() {
     use std::io::Write;
     let emu = hexapod_driver::emulator::spawn().unwrap();
-    let dir = std::env::temp_dir().join(format!("hexapodd-cal-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("hexapodd-cal");
     let out = dir.join("servos.toml");
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_hexapodd"))
         .args([
@@ -407,12 +410,11 @@ fn calibrate_moves_one_servo_and_saves_the_result() {
 #[test]
 fn serial_runs_the_mission_on_camera_frames_from_a_directory() {
     let emu = hexapod_driver::emulator::spawn().unwrap();
-    let dir = std::env::temp_dir().join(format!("hexapodd-frames-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("hexapodd-frames");
     for i in 0..3 {
         tape_frame(&dir.join(format!("f{i}.png")));
     }
-    let course = concat!(env!("CARGO_MANIFEST_DIR"), "/config/test_course.toml");
+    let course = TEST_COURSE;
     let out = hexapodd(&[
         "--serial",
         &emu.path,
@@ -480,9 +482,8 @@ fn ctrl_c_stands_the_robot_down_and_frees_the_servos() {
 
 #[test]
 fn replay_reproduces_a_sim_run_and_rejects_damaged_logs() {
-    let dir = std::env::temp_dir().join(format!("hexapodd-replay-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let course = concat!(env!("CARGO_MANIFEST_DIR"), "/config/test_course.toml");
+    let dir = scratch("hexapodd-replay");
+    let course = TEST_COURSE;
     let log = dir.join("run.mcap");
     hexapodd(&[
         "--sim",
@@ -532,10 +533,9 @@ fn replay_reproduces_a_sim_run_and_rejects_damaged_logs() {
 
 #[test]
 fn realtime_sim_reports_the_loop_period() {
-    let dir = std::env::temp_dir().join(format!("hexapodd-rt-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("hexapodd-rt");
     let summary = dir.join("s.json");
-    let course = concat!(env!("CARGO_MANIFEST_DIR"), "/config/test_course.toml");
+    let course = TEST_COURSE;
     let out = hexapodd(&[
         "--sim",
         "--course",

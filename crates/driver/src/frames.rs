@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 
 use hexapod_kinematics::ImageFrame;
 
-use crate::ssc32::Port;
+use crate::ssc32::{Port, read_again};
 
 /// Frame-source errors.
 #[derive(Debug, thiserror::Error)]
@@ -128,13 +128,7 @@ impl<P: Port> SerialCamera<P> {
             match self.port.read(&mut self.buf[start + got..]) {
                 Ok(0) => return Err(FrameError::Io(io::ErrorKind::UnexpectedEof.into())),
                 Ok(k) => got += k,
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        io::ErrorKind::TimedOut
-                            | io::ErrorKind::WouldBlock
-                            | io::ErrorKind::Interrupted
-                    ) => {}
+                Err(e) if read_again(&e) => {}
                 Err(e) => return Err(FrameError::Io(e)),
             }
         }

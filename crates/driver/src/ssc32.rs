@@ -23,6 +23,15 @@ impl Port for Box<dyn serialport::SerialPort> {
     }
 }
 
+/// A read that returned no data yet (the port's own timeout, or a signal): try again until the
+/// caller's deadline.
+pub(crate) fn read_again(e: &io::Error) -> bool {
+    matches!(
+        e.kind(),
+        io::ErrorKind::TimedOut | io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted
+    )
+}
+
 /// Driver errors; each says what happened and on which port.
 #[derive(Debug, thiserror::Error)]
 pub enum DriverError {
@@ -204,13 +213,7 @@ impl<P: Port> Ssc32<P> {
                     )));
                 }
                 Ok(k) => n += k,
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        io::ErrorKind::TimedOut
-                            | io::ErrorKind::WouldBlock
-                            | io::ErrorKind::Interrupted
-                    ) => {}
+                Err(e) if read_again(&e) => {}
                 Err(e) => return Err(self.link_error(e)),
             }
         }
