@@ -1,5 +1,6 @@
 //! Simulator speed as a real-time factor (simulated seconds per wall-clock second, one core):
-//! the thesis model walking the scripted tripod gait at the seed's 0.5 ms step and at 2 ms.
+//! the thesis model walking the scripted tripod gait at the seed's 0.5 ms step and at 2 ms, and
+//! the rapier model at its stable steps (multibody and impulse joints).
 //! The seed's Simulink model needed ~60 s per simulated second (App. G.3): a factor of 0.017.
 
 use std::hint::black_box;
@@ -9,7 +10,10 @@ use hexapod_kinematics::nalgebra::Vector3;
 use hexapod_kinematics::{BodyPose, ImageFrame, Robot, RobotIo};
 use hexapod_nav::Course;
 use hexapod_sim::scenarios::TripodScript;
-use hexapod_sim::{RenderOptions, Renderer, SimParams, SimulatedRobot, ThesisModel, seed_camera};
+use hexapod_sim::{
+    Dynamics, JointKind, RapierModel, RapierParams, RenderOptions, Renderer, SimParams,
+    SimulatedRobot, ThesisModel, seed_camera,
+};
 
 /// The same walk through [`SimulatedRobot`]: 50 Hz control periods and the camera rendering
 /// the seed's course at 15 Hz (176 × 143, all nuisances on), frames copied out as the control
@@ -50,14 +54,11 @@ fn real_time_factor_with_camera(dt: f64, sim_seconds: f64) -> f64 {
     targets.len() as f64 * control_dt / best
 }
 
-fn real_time_factor(dt: f64, sim_seconds: f64) -> f64 {
+/// Real-time factor of the scripted tripod walk on a model made by `make`, its targets
+/// precomputed at the 50 Hz control rate so only the dynamics are timed; best of `runs`.
+fn real_time_factor(make: &dyn Fn() -> Box<dyn Dynamics>, sim_seconds: f64, runs: usize) -> f64 {
     let robot = Robot::seed();
     let script = TripodScript::default();
-    let params = SimParams {
-        dt_s: dt,
-        ..SimParams::default()
-    };
-    // Joint targets precomputed at the 50 Hz control rate, so only the dynamics are timed.
     let control_dt = 0.02;
     let targets: Vec<_> = (0..(sim_seconds / control_dt).ceil() as usize + 1)
         .map(|k| {
@@ -66,10 +67,10 @@ fn real_time_factor(dt: f64, sim_seconds: f64) -> f64 {
                 .expect("reachable")
         })
         .collect();
-    let steps_per_tick = (control_dt / dt).round() as usize;
     let mut best = f64::INFINITY;
-    for _ in 0..5 {
-        let mut sim = ThesisModel::standing(robot.clone(), params).expect("valid");
+    for _ in 0..runs {
+        let mut sim = make();
+        let steps_per_tick = (control_dt / sim.dt_s()).round() as usize;
         let start = Instant::now();
         for q in &targets[..targets.len() - 1] {
             for _ in 0..steps_per_tick {
@@ -82,17 +83,54 @@ fn real_time_factor(dt: f64, sim_seconds: f64) -> f64 {
     simulated / best
 }
 
+fn thesis(dt: f64) -> Box<dyn Dynamics> {
+    let params = SimParams {
+        dt_s: dt,
+        ..SimParams::default()
+    };
+    Box::new(ThesisModel::standing(Robot::seed(), params).expect("valid"))
+}
+
+fn rapier(params: RapierParams) -> Box<dyn Dynamics> {
+    Box::new(RapierModel::standing(Robot::seed(), params, &[]).expect("valid"))
+}
+
 fn main() {
     // `cargo test --benches` runs this in test mode: a smoke run only.
     let quick = std::env::args().any(|a| a == "--test");
     let seconds = if quick { 0.1 } else { 10.0 };
     for dt in [0.0005, 0.002] {
-        let rtf = real_time_factor(dt, seconds);
+        let rtf = real_time_factor(&|| thesis(dt), seconds, 5);
         println!(
             "thesis model, tripod walk, dt = {:.1} ms: real-time factor {rtf:.0}× ({:.2} µs per step)",
             dt * 1e3,
             dt / rtf * 1e6
         );
+    }
+    let rapier_seconds = if quick { 0.1 } else { 4.0 };
+    for (name, params) in [
+        (
+            "multibody, dt = 1 ms, 1 substep (default)",
+            RapierParams::default(),
+        ),
+        (
+            "multibody, dt = 0.5 ms, 1 substep",
+            RapierParams {
+                dt_s: 0.0005,
+                ..RapierParams::default()
+            },
+        ),
+        (
+            "impulse joints, dt = 1 ms, 4 substeps",
+            RapierParams {
+                joints: JointKind::Impulse,
+                substeps: 4,
+                ..RapierParams::default()
+            },
+        ),
+    ] {
+        let rtf = real_time_factor(&|| rapier(params), rapier_seconds, 2);
+        println!("rapier model, tripod walk, {name}: real-time factor {rtf:.1}×");
     }
     for dt in [0.0005, 0.002] {
         let rtf = real_time_factor_with_camera(dt, seconds);

@@ -103,9 +103,15 @@ struct Cli {
     #[arg(long, default_value_t = 50.0)]
     rate: f64,
 
-    /// Simulator step, s (the seed's 0.5 ms; the implicit integrator is stable to 2 ms).
-    #[arg(long, default_value_t = 0.0005)]
-    dt: f64,
+    /// Simulator step, s. Default: the seed's 0.5 ms for the thesis model (its implicit
+    /// integrator is stable to 2 ms), 1 ms for rapier.
+    #[arg(long)]
+    dt: Option<f64>,
+
+    /// Dynamic model in simulation: `thesis` (the seed's model, the default) or `rapier`
+    /// (rigid bodies and the course's terrain: ramps, steps, humps).
+    #[arg(long, default_value = "thesis", value_parser = ["thesis", "rapier"])]
+    model: String,
 
     /// Stride while following the line, m per step (one stance phase; a tripod steps twice per
     /// cycle).
@@ -413,6 +419,11 @@ fn sim(cli: &Cli, robot: Robot, robot_cfg: &RobotConfig) -> Result<()> {
         duration_s: duration,
         control_hz: cli.rate,
         dt_s: cli.dt,
+        model: if cli.model == "rapier" {
+            hexapod_sim::ModelKind::Rapier
+        } else {
+            hexapod_sim::ModelKind::Thesis
+        },
         step_length_m: cli.step,
         friction: if cli.friction == "viscous" {
             hexapod_sim::FrictionModel::Viscous

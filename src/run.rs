@@ -14,7 +14,10 @@ use hexapod_kinematics::nalgebra::Vector3;
 use hexapod_kinematics::{BodyPose, ImageFrame, Robot, RobotIo};
 use hexapod_nav::mission::Goal;
 use hexapod_nav::{Course, EdgeKind, MissionStatus};
-use hexapod_sim::{RenderOptions, Renderer, SimParams, SimulatedRobot, ThesisModel, seed_camera};
+use hexapod_sim::{
+    AnyModel, ModelKind, RapierModel, RapierParams, RenderOptions, Renderer, SimParams,
+    SimulatedRobot, ThesisModel, seed_camera,
+};
 use hexapod_vision::{Detector, DetectorConfig};
 use serde::Serialize;
 
@@ -31,7 +34,10 @@ pub struct SimOptions {
     pub goals: Vec<Goal>,
     pub duration_s: f64,
     pub control_hz: f64,
-    pub dt_s: f64,
+    /// Simulator step, s (None: the model's default, 0.5 ms thesis, 1 ms rapier).
+    pub dt_s: Option<f64>,
+    /// Which dynamic model runs.
+    pub model: ModelKind,
     /// Stride while following the line, m per step.
     pub step_length_m: f64,
     /// Foot friction model.
@@ -150,12 +156,26 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         .robot
         .standing_angles()
         .context("the robot cannot stand on its normal foot positions")?;
-    let mut params = SimParams {
-        dt_s: o.dt_s,
-        ..SimParams::default()
+    let model = match o.model {
+        ModelKind::Thesis => {
+            let mut params = SimParams::default();
+            params.dt_s = o.dt_s.unwrap_or(params.dt_s);
+            params.contact.friction = o.friction;
+            AnyModel::Thesis(Box::new(
+                ThesisModel::new(o.robot.clone(), params, pose, q0).context("the simulator")?,
+            ))
+        }
+        ModelKind::Rapier => {
+            let mut params = RapierParams::default();
+            params.dt_s = o.dt_s.unwrap_or(params.dt_s);
+            let mut pose = pose;
+            pose.position.z += params.foot_radius_m;
+            AnyModel::Rapier(Box::new(
+                RapierModel::new(o.robot.clone(), params, &o.course.terrain, pose, q0)
+                    .context("the rapier simulator")?,
+            ))
+        }
     };
-    params.contact.friction = o.friction;
-    let model = ThesisModel::new(o.robot.clone(), params, pose, q0).context("the simulator")?;
     let renderer = Renderer::new(cam, RenderOptions::realistic());
     let mut robot = SimulatedRobot::new(model, o.course.clone(), renderer);
     let period = 1.0 / o.control_hz;

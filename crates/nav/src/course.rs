@@ -73,6 +73,203 @@ pub struct CourseConfig {
     pub floor: Vec<FloorConfig>,
     pub nodes: Vec<NodeConfig>,
     pub edges: Vec<EdgeConfig>,
+    /// Terrain above (or below) the flat floor: ramps, blocks, steps and hump fields.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub terrain: Vec<TerrainConfig>,
+}
+
+/// A piece of terrain (`[[terrain]]` in the course file, SPEC §7: the 9° ramp up, the 15° ramp
+/// or the 0.40 m × 0.11 m stairs down, a 2 cm edge, the hump track). Only the rapier model
+/// builds it; the thesis model, the renderer and navigation treat the floor as flat. World
+/// frame, SI units; a heading is the direction of travel across the piece, rad from +x.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum TerrainConfig {
+    Ramp(RampConfig),
+    Block(BlockConfig),
+    Steps(StepsConfig),
+    Humps(HumpsConfig),
+}
+
+/// An inclined plane of `length_m` horizontal run from `start`, rising (`slope_rad` > 0) or
+/// falling from the height `base_z_m`; solid down to the floor.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RampConfig {
+    pub start: [f64; 2],
+    pub heading_rad: f64,
+    pub length_m: f64,
+    pub width_m: f64,
+    pub slope_rad: f64,
+    #[serde(default)]
+    pub base_z_m: f64,
+}
+
+/// A flat-topped block (a platform, or a step edge) centred on `center`, `size_m` along and
+/// across `heading_rad`, its top at `height_m`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BlockConfig {
+    pub center: [f64; 2],
+    pub size_m: [f64; 2],
+    #[serde(default)]
+    pub heading_rad: f64,
+    pub height_m: f64,
+}
+
+/// Stairs: `count` treads of `run_m` from `start` along `heading_rad`, tread i's top at
+/// `base_z_m + (i + 1) rise_m` (a negative rise goes down).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StepsConfig {
+    pub start: [f64; 2],
+    pub heading_rad: f64,
+    pub width_m: f64,
+    pub count: u32,
+    pub run_m: f64,
+    pub rise_m: f64,
+    #[serde(default)]
+    pub base_z_m: f64,
+}
+
+/// A field of humps and holes replacing the floor over an axis-aligned rectangle: each bump
+/// `[x, y, radius, height]` (relative to `center`) is a raised-cosine hump, or a hole when its
+/// height is negative, sampled on a grid of `cell_m`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HumpsConfig {
+    pub center: [f64; 2],
+    pub size_m: [f64; 2],
+    #[serde(default = "default_hump_cell")]
+    pub cell_m: f64,
+    pub bumps: Vec<[f64; 4]>,
+}
+
+fn default_hump_cell() -> f64 {
+    0.01
+}
+
+impl HumpsConfig {
+    /// Height of the field at `(x, y)` relative to its centre (the floor is 0): the sum of the
+    /// bumps' raised cosines `h (1 + cos(π r / R)) / 2` for `r < R`.
+    pub fn height_at(&self, x: f64, y: f64) -> f64 {
+        self.bumps
+            .iter()
+            .map(|&[bx, by, r, h]| {
+                let d = ((x - bx).powi(2) + (y - by).powi(2)).sqrt();
+                if d < r {
+                    h * (1.0 + (PI * d / r).cos()) / 2.0
+                } else {
+                    0.0
+                }
+            })
+            .sum()
+    }
+}
+
+impl TerrainConfig {
+    /// Check every number; `key` is the piece's place in the file (`terrain[i]`).
+    fn validate(&self, file: &str, key: &str) -> Result<(), ConfigError> {
+        let finite = |name: &str, v: f64| {
+            if v.is_finite() {
+                Ok(())
+            } else {
+                Err(invalid(file, format!("{key}.{name}"), "a finite number", v))
+            }
+        };
+        let positive = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(invalid(
+                    file,
+                    format!("{key}.{name}"),
+                    "a positive length in m",
+                    v,
+                ))
+            }
+        };
+        let height = |name: &str, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(invalid(
+                    file,
+                    format!("{key}.{name}"),
+                    "a height in m at or above the floor",
+                    v,
+                ))
+            }
+        };
+        match self {
+            TerrainConfig::Ramp(r) => {
+                r.start.iter().try_for_each(|&v| finite("start", v))?;
+                finite("heading_rad", r.heading_rad)?;
+                positive("length_m", r.length_m)?;
+                positive("width_m", r.width_m)?;
+                height("base_z_m", r.base_z_m)?;
+                if !(r.slope_rad.is_finite() && r.slope_rad.abs() < PI / 4.0) {
+                    return Err(invalid(
+                        file,
+                        format!("{key}.slope_rad"),
+                        "a slope between −π/4 and π/4 rad",
+                        r.slope_rad,
+                    ));
+                }
+                // A derived height may round a tenth of a millimetre below the floor.
+                height(
+                    "end height",
+                    r.base_z_m + r.length_m * r.slope_rad.tan() + 1e-4,
+                )
+            }
+            TerrainConfig::Block(b) => {
+                b.center.iter().try_for_each(|&v| finite("center", v))?;
+                b.size_m.iter().try_for_each(|&v| positive("size_m", v))?;
+                finite("heading_rad", b.heading_rad)?;
+                positive("height_m", b.height_m)
+            }
+            TerrainConfig::Steps(s) => {
+                s.start.iter().try_for_each(|&v| finite("start", v))?;
+                finite("heading_rad", s.heading_rad)?;
+                positive("width_m", s.width_m)?;
+                positive("run_m", s.run_m)?;
+                finite("rise_m", s.rise_m)?;
+                height("base_z_m", s.base_z_m)?;
+                if s.count == 0 || s.count > 100 {
+                    return Err(invalid(
+                        file,
+                        format!("{key}.count"),
+                        "between 1 and 100 steps",
+                        s.count,
+                    ));
+                }
+                height(
+                    "last step height",
+                    s.base_z_m + f64::from(s.count) * s.rise_m + 1e-4,
+                )
+            }
+            TerrainConfig::Humps(h) => {
+                h.center.iter().try_for_each(|&v| finite("center", v))?;
+                h.size_m.iter().try_for_each(|&v| positive("size_m", v))?;
+                positive("cell_m", h.cell_m)?;
+                let cells = (h.size_m[0] / h.cell_m).ceil() * (h.size_m[1] / h.cell_m).ceil();
+                if cells > 4.0e6 {
+                    return Err(invalid(
+                        file,
+                        format!("{key}.cell_m"),
+                        "at most 4 million cells over the field",
+                        format!("{cells} cells"),
+                    ));
+                }
+                for (j, b) in h.bumps.iter().enumerate() {
+                    b.iter()
+                        .try_for_each(|&v| finite(&format!("bumps[{j}]"), v))?;
+                    positive(&format!("bumps[{j}] radius"), b[2])?;
+                }
+                Ok(())
+            }
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -450,6 +647,8 @@ pub struct Course {
     pub floor: Vec<FloorRegion>,
     pub nodes: Vec<Node>,
     pub edges: Vec<Edge>,
+    /// Terrain pieces, validated (see [`TerrainConfig`]).
+    pub terrain: Vec<TerrainConfig>,
 }
 
 fn invalid(file: &str, key: String, expected: &str, found: impl ToString) -> ConfigError {
@@ -681,12 +880,16 @@ impl Course {
             });
         }
 
+        for (i, t) in cfg.terrain.iter().enumerate() {
+            t.validate(file, &format!("terrain[{i}]"))?;
+        }
         let mut course = Course {
             name: cfg.name.clone(),
             tape_width: w,
             floor,
             nodes,
             edges,
+            terrain: cfg.terrain.clone(),
         };
         // Command queues refer to edges by name, so they are checked once all edges are known.
         for (i, e) in cfg.edges.iter().enumerate() {

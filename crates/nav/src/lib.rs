@@ -34,8 +34,8 @@ pub mod view;
 
 pub use astar::{Graph, PlanError, Route, TraceEntry, TraceStep};
 pub use course::{
-    Course, CourseConfig, Edge, EdgeKind, FloorRegion, Material, Node, NodeKind, Segment, Tape,
-    Traversal,
+    BlockConfig, Course, CourseConfig, Edge, EdgeKind, FloorRegion, HumpsConfig, Material, Node,
+    NodeKind, RampConfig, Segment, StepsConfig, Tape, TerrainConfig, Traversal,
 };
 pub use line_tracker::{LineTracker, LineTrackerConfig};
 pub use mission::{Goal, Mission, MissionConfig, MissionOutput, MissionStatus, Perception};

@@ -251,6 +251,45 @@ fn bad_courses_are_refused_with_the_key() {
     }
 }
 
+const TERRAIN_COURSE: &str = include_str!("../../../config/terrain_course.toml");
+
+#[test]
+fn terrain_pieces_load_and_bad_ones_are_refused_with_the_key() {
+    let c = Course::parse(TERRAIN_COURSE, "terrain_course.toml").unwrap();
+    assert_eq!(c.terrain.len(), 5);
+    let with = |piece: &str| format!("{SMALL}\n[[terrain]]\n{piece}");
+    let ramp = "kind = \"ramp\"\nstart = [0.5, 0.0]\nheading_rad = 0.0\nlength_m = 0.8\nwidth_m = 0.6\nslope_rad = 0.157";
+    assert!(Course::parse(&with(ramp), "course.toml").is_ok());
+    assert_eq!(
+        invalid_key(&with(&ramp.replace("slope_rad = 0.157", "slope_rad = 1.2"))),
+        "terrain[0].slope_rad"
+    );
+    assert_eq!(
+        invalid_key(&with(
+            &ramp.replace("slope_rad = 0.157", "slope_rad = -0.157")
+        )),
+        "terrain[0].end height"
+    );
+    assert_eq!(
+        invalid_key(&with(&ramp.replace("width_m = 0.6", "width_m = -0.6"))),
+        "terrain[0].width_m"
+    );
+    let steps = "kind = \"steps\"\nstart = [0.5, 0.0]\nheading_rad = 0.0\nwidth_m = 0.6\ncount = 0\nrun_m = 0.4\nrise_m = 0.11";
+    assert_eq!(invalid_key(&with(steps)), "terrain[0].count");
+    let humps =
+        "kind = \"humps\"\ncenter = [1.0, 0.0]\nsize_m = [1.0, 1.0]\ncell_m = 0.0001\nbumps = []";
+    assert_eq!(invalid_key(&with(humps)), "terrain[0].cell_m");
+    // Unknown kinds and keys are parse errors that name the place.
+    for bad in [ramp.replace("ramp", "cliff"), format!("{ramp}\ncolour = 3")] {
+        match Course::parse(&with(&bad), "course.toml") {
+            Err(ConfigError::Parse { message, .. }) => {
+                assert!(message.contains("line "), "{message}")
+            }
+            other => panic!("expected a parse error, got {other:?}"),
+        }
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(200))]
 

@@ -27,14 +27,19 @@
 
 pub mod camera;
 pub mod contact;
+pub mod model;
+pub mod rapier;
 pub mod render;
 pub mod robot;
 pub mod scenarios;
 pub mod servo;
+pub mod terrain;
 pub mod thesis;
 
 pub use camera::{PinholeCamera, seed_camera};
 pub use contact::{ContactParams, ContactPhase, FootContact, FrictionModel};
+pub use model::{AnyModel, Dynamics, ModelKind};
+pub use rapier::{JointKind, RapierModel, RapierParams};
 pub use render::{RenderOptions, Renderer};
 pub use robot::SimulatedRobot;
 pub use servo::{ServoParams, ServoState};

@@ -1,16 +1,18 @@
-//! The simulated robot as the controller sees it: the thesis model stepped through each control
-//! period, and the camera rendering the course at its own frame rate.
+//! The simulated robot as the controller sees it: a dynamic model (the thesis model by default,
+//! or the rapier model) stepped through each control period, and the camera rendering the
+//! course at its own frame rate.
 
 use hexapod_kinematics::{ImageFrame, JointAngles, RobotIo};
 use hexapod_nav::Course;
 
+use crate::model::Dynamics;
 use crate::render::Renderer;
 use crate::thesis::{SimError, SimState, ThesisModel};
 
 /// The simulator behind [`RobotIo`].
 #[derive(Debug, Clone)]
-pub struct SimulatedRobot {
-    pub model: ThesisModel,
+pub struct SimulatedRobot<M: Dynamics = ThesisModel> {
+    pub model: M,
     pub course: Course,
     pub renderer: Renderer,
     /// Control period, s (50 Hz servo frames by default).
@@ -22,8 +24,8 @@ pub struct SimulatedRobot {
     next_frame_s: f64,
 }
 
-impl SimulatedRobot {
-    pub fn new(model: ThesisModel, course: Course, renderer: Renderer) -> Self {
+impl<M: Dynamics> SimulatedRobot<M> {
+    pub fn new(model: M, course: Course, renderer: Renderer) -> Self {
         Self {
             model,
             course,
@@ -49,7 +51,7 @@ impl SimulatedRobot {
         let t = self.model.state().time_s;
         if t + 1e-12 >= self.next_frame_s {
             let s = *self.model.state();
-            let floor = self.model.params().floor_z_m;
+            let floor = self.model.floor_z_m();
             self.renderer.render(
                 &self.course,
                 &s.pose,
@@ -64,14 +66,12 @@ impl SimulatedRobot {
     }
 }
 
-impl RobotIo for SimulatedRobot {
+impl<M: Dynamics> RobotIo for SimulatedRobot<M> {
     type Error = SimError;
 
     fn command(&mut self, targets: &JointAngles) -> Result<(), SimError> {
         self.render_due();
-        let steps = (self.control_period_s / self.model.params().dt_s)
-            .round()
-            .max(1.0) as u64;
+        let steps = (self.control_period_s / self.model.dt_s()).round().max(1.0) as u64;
         for _ in 0..steps {
             self.model.step(targets)?;
         }

@@ -189,3 +189,60 @@ pub fn poses_on_tape(
     }
     out
 }
+
+/// What an open-loop scripted walk did: average speed along x, the largest lateral offset and
+/// yaw, and the smallest stability margin over the measured cycles.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WalkReport {
+    pub speed_m_s: f64,
+    pub lateral_max_m: f64,
+    pub yaw_max_rad: f64,
+    pub margin_min_m: Option<f64>,
+}
+
+/// Walk `script` on any model with its targets sampled every `control_period_s` (held in
+/// between, as a servo frame is): half a second standing plus the start-up cycle, then
+/// `cycles` measured cycles.
+pub fn walk_open_loop(
+    sim: &mut dyn crate::Dynamics,
+    script: &TripodScript,
+    cycles: usize,
+    control_period_s: f64,
+) -> Result<WalkReport, crate::SimError> {
+    let robot = sim.robot().clone();
+    let dt = sim.dt_s();
+    let per_tick = (control_period_s / dt).round().max(1.0) as usize;
+    let ticks = |t: f64| (t / (per_tick as f64 * dt)).round() as usize;
+    let warm = ticks(0.5 + script.period_s);
+    let measured = ticks(cycles as f64 * script.period_s);
+    let mut targets = script.joints(&robot, 0.0)?;
+    let mut origin = *sim.state();
+    let (mut lateral, mut yaw, mut margin) = (0.0f64, 0.0f64, None::<f64>);
+    for tick in 0..warm + measured {
+        let t = (tick * per_tick) as f64 * dt;
+        // A target the leg cannot reach keeps the last one (the script stays in reach).
+        if let Ok(q) = script.joints(&robot, t) {
+            targets = q;
+        }
+        if tick == warm {
+            origin = *sim.state();
+        }
+        for _ in 0..per_tick {
+            let s = sim.step(&targets)?;
+            if tick >= warm {
+                lateral = lateral.max((s.pose.position.y - origin.pose.position.y).abs());
+                yaw = yaw.max((s.pose.yaw - origin.pose.yaw).abs());
+                if let Some(m) = s.stability_margin {
+                    margin = Some(margin.map_or(m, |v: f64| v.min(m)));
+                }
+            }
+        }
+    }
+    let s = sim.state();
+    Ok(WalkReport {
+        speed_m_s: (s.pose.position.x - origin.pose.position.x) / (s.time_s - origin.time_s),
+        lateral_max_m: lateral,
+        yaw_max_rad: yaw,
+        margin_min_m: margin,
+    })
+}

@@ -1,0 +1,366 @@
+//! The rapier model held against the thesis model (App. G scenarios, servo step response, an
+//! open-loop walk) and against physics, plus terrain.
+//!
+//! Where the two differ, and why:
+//! - Rest height: the rapier foot is a ball of `foot_radius_m` around the foot point, and its
+//!   contact is rigid (regularized) where the thesis foot sinks by weight share / k.
+//! - Walking speed: the thesis servos are kinematic (they follow their law whatever the load);
+//!   the rapier servos are torque-limited springs around that law, so loaded legs lag and the
+//!   feet's Coulomb friction lets them creep: a few per cent slower.
+
+use std::f64::consts::FRAC_PI_2;
+
+use hexapod_kinematics::{BodyPose, GRAVITY, LegId, Robot};
+use hexapod_nav::TerrainConfig;
+use hexapod_sim::scenarios::{TripodScript, single_leg_step, walk_open_loop};
+use hexapod_sim::{
+    Dynamics, JointKind, RapierModel, RapierParams, SimError, SimParams, ThesisModel,
+};
+
+fn robot() -> Robot {
+    Robot::seed()
+}
+
+/// 10 % → 90 % rise time of `samples` (time, value) going from `from` to `to`.
+fn rise_time(samples: &[(f64, f64)], from: f64, to: f64) -> f64 {
+    let at = |frac: f64| {
+        samples
+            .iter()
+            .find(|(_, v)| (v - from) / (to - from) >= frac)
+            .map(|(t, _)| *t)
+            .expect("the response reaches the level")
+    };
+    at(0.9) - at(0.1)
+}
+
+#[test]
+fn servo_step_response_rise_time_matches_the_thesis_model_within_10_percent() {
+    let robot = robot();
+    let q0 = robot.standing_angles().unwrap()[0];
+    for (joint, step) in [(0usize, FRAC_PI_2 / 2.0), (1, 0.5), (2, 0.5)] {
+        let mut target = q0;
+        target[joint] += step;
+        let p = RapierParams::default();
+        let thesis: Vec<(f64, f64)> =
+            single_leg_step(&robot, LegId::L1, &p.servo, q0, target, p.dt_s, 0.4)
+                .iter()
+                .map(|s| (s.time_s, s.angles[joint]))
+                .collect();
+        let mut sim = RapierModel::standing(robot.clone(), p, &[]).unwrap();
+        sim.fix_body(true);
+        let mut targets = sim.state().joint_angles;
+        targets[0] = target;
+        let mut rapier = Vec::new();
+        for _ in 0..400 {
+            let s = sim.step(&targets).unwrap();
+            rapier.push((s.time_s, s.joint_angles[0][joint]));
+        }
+        let t_thesis = rise_time(&thesis, q0[joint], target[joint]);
+        let t_rapier = rise_time(&rapier, q0[joint], target[joint]);
+        assert!(
+            (t_rapier - t_thesis).abs() < 0.10 * t_thesis,
+            "joint {joint}: rise time thesis {t_thesis:.4} s, rapier {t_rapier:.4} s"
+        );
+        let end = rapier.last().unwrap().1;
+        assert!(
+            (end - target[joint]).abs() < 0.02 * step,
+            "joint {joint} ends at {end}, target {}",
+            target[joint]
+        );
+    }
+}
+
+#[test]
+fn at_rest_the_feet_carry_the_weight_at_the_thesis_models_height() {
+    let robot = robot();
+    let mut thesis = ThesisModel::standing(robot.clone(), SimParams::default()).unwrap();
+    let hold = thesis.state().joint_angles;
+    let th = thesis.run_for(&hold, 1.0).unwrap().pose.position.z;
+    let p = RapierParams::default();
+    let mut sim = RapierModel::standing(robot.clone(), p, &[]).unwrap();
+    sim.run_for(&hold, 1.0).unwrap();
+    let (mut z, mut fz, n) = (0.0, 0.0, 500);
+    for _ in 0..n {
+        let s = sim.step(&hold).unwrap();
+        z += s.pose.position.z / f64::from(n);
+        fz += s.foot_forces.iter().map(|f| f.z).sum::<f64>() / f64::from(n);
+    }
+    let weight = robot.total_mass() * GRAVITY;
+    assert!(
+        (fz - weight).abs() < 0.01 * weight,
+        "feet carry {fz} N of {weight} N"
+    );
+    // The ball's radius lifts the body; the rest is the two contact models' sinkage.
+    let dz = z - p.foot_radius_m - th;
+    assert!(dz.abs() < 0.002, "rest height differs by {dz} m");
+    let s = sim.state();
+    assert!(s.pose.roll.abs() < 0.01 && s.pose.pitch.abs() < 0.01);
+    assert!(
+        s.pose.position.xy().norm() < 0.005,
+        "creeps to {:?}",
+        s.pose.position
+    );
+    assert!(s.stability_margin.unwrap() > 0.1);
+}
+
+#[test]
+fn a_drop_from_a_quarter_metre_lands_and_settles_at_the_rest_height() {
+    let robot = robot();
+    let p = RapierParams::default();
+    let q = robot.standing_angles().unwrap();
+    let rest = robot.standing_height + p.foot_radius_m;
+    let pose = BodyPose::level_at(0.0, 0.0, 0.25 + rest);
+    let mut sim = RapierModel::new(robot.clone(), p, &[], pose, q).unwrap();
+    let mut first = None;
+    let mut last = None;
+    for _ in 0..1500 {
+        let s = *sim.step(&q).unwrap();
+        if s.in_contact.iter().any(|&c| c) && first.is_none() {
+            first = Some(s.time_s);
+        }
+        if s.in_contact.iter().all(|&c| c) && last.is_none() {
+            last = Some(s.time_s);
+        }
+    }
+    // Free fall from 0.25 m takes √(2 h / g) = 0.226 s.
+    let t_fall = (2.0 * 0.25 / GRAVITY).sqrt();
+    let first = first.expect("the feet touch down");
+    assert!((first - t_fall).abs() < 0.01, "touch-down at {first} s");
+    assert!(last.expect("all feet land") - first < 0.05);
+    let s = sim.run_for(&q, 1.0).unwrap();
+    assert!(s.velocity.norm() < 0.01, "still moving at {:?}", s.velocity);
+    assert!(
+        (s.pose.position.z - rest).abs() < 0.01,
+        "settles at {} m (rest {rest} m)",
+        s.pose.position.z
+    );
+    assert!(s.pose.roll.abs() < 0.02 && s.pose.pitch.abs() < 0.02);
+}
+
+#[test]
+fn the_open_loop_tripod_walk_matches_the_thesis_models_speed() {
+    let robot = robot();
+    let script = TripodScript::default();
+    let mut thesis = ThesisModel::standing(robot.clone(), SimParams::default()).unwrap();
+    let t = walk_open_loop(&mut thesis, &script, 4, 0.02).unwrap();
+    let mut sim = RapierModel::standing(robot, RapierParams::default(), &[]).unwrap();
+    let r = walk_open_loop(&mut sim, &script, 4, 0.02).unwrap();
+    assert!(
+        (t.speed_m_s - script.speed_m_s()).abs() < 0.05 * script.speed_m_s(),
+        "{t:?}"
+    );
+    assert!(
+        (r.speed_m_s - t.speed_m_s).abs() < 0.10 * t.speed_m_s,
+        "rapier {r:?}, thesis {t:?}"
+    );
+    assert!(r.lateral_max_m < 0.03, "{r:?}");
+    assert!(r.yaw_max_rad < 0.05, "{r:?}");
+    // The centre of pressure never leaves the support (it touches its edge when a tripod
+    // hands over).
+    assert!(r.margin_min_m.unwrap() > -1e-9, "{r:?}");
+}
+
+#[test]
+fn same_inputs_give_the_same_bits() {
+    let run = || {
+        let robot = robot();
+        let mut sim = RapierModel::standing(robot.clone(), RapierParams::default(), &[]).unwrap();
+        let script = TripodScript::default();
+        for k in 0..300 {
+            let q = script.joints(&robot, k as f64 * 0.001).unwrap();
+            sim.step(&q).unwrap();
+        }
+        *sim.state()
+    };
+    let (a, b) = (run(), run());
+    assert_eq!(a.pose.position.x.to_bits(), b.pose.position.x.to_bits());
+    assert_eq!(a.pose.yaw.to_bits(), b.pose.yaw.to_bits());
+    assert_eq!(
+        a.joint_angles[3][1].to_bits(),
+        b.joint_angles[3][1].to_bits()
+    );
+}
+
+#[test]
+fn bad_parameters_and_targets_are_errors_not_panics() {
+    let robot = robot();
+    for p in [
+        RapierParams {
+            dt_s: -1.0,
+            ..RapierParams::default()
+        },
+        RapierParams {
+            dt_s: 0.05,
+            ..RapierParams::default()
+        },
+        RapierParams {
+            substeps: 0,
+            ..RapierParams::default()
+        },
+        RapierParams {
+            friction_coefficient: f64::NAN,
+            ..RapierParams::default()
+        },
+    ] {
+        let e = RapierModel::standing(robot.clone(), p, &[]).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                SimError::InvalidParameter { .. } | SimError::Unstable { .. }
+            ),
+            "{e}"
+        );
+    }
+    let mut sim = RapierModel::standing(robot, RapierParams::default(), &[]).unwrap();
+    let mut q = sim.state().joint_angles;
+    q[2][1] = f64::NAN;
+    assert!(matches!(
+        sim.step(&q),
+        Err(SimError::InvalidTarget { leg: LegId::L3 })
+    ));
+}
+
+#[test]
+fn the_impulse_joint_variant_stands() {
+    let robot = robot();
+    let p = RapierParams {
+        joints: JointKind::Impulse,
+        substeps: 4,
+        ..RapierParams::default()
+    };
+    let mut sim = RapierModel::standing(robot.clone(), p, &[]).unwrap();
+    let hold = sim.state().joint_angles;
+    let s = sim.run_for(&hold, 0.5).unwrap();
+    let fz: f64 = s.foot_forces.iter().map(|f| f.z).sum();
+    let weight = robot.total_mass() * GRAVITY;
+    assert!((fz - weight).abs() < 0.1 * weight, "{fz} N of {weight} N");
+    assert!(s.pose.position.z > 0.13);
+}
+
+#[test]
+fn terrain_lifts_the_robot_where_it_stands() {
+    // A 2 cm platform under the whole robot: it rests 2 cm higher than on the floor.
+    let robot = robot();
+    let terrain: Vec<TerrainConfig> = toml_terrain(
+        r#"
+        [[terrain]]
+        kind = "block"
+        center = [0.0, 0.0]
+        size_m = [1.0, 1.0]
+        height_m = 0.02
+        "#,
+    );
+    let p = RapierParams::default();
+    let q = robot.standing_angles().unwrap();
+    let rest = robot.standing_height + p.foot_radius_m;
+    let mut on_floor = RapierModel::standing(robot.clone(), p, &[]).unwrap();
+    let z0 = on_floor.run_for(&q, 0.5).unwrap().pose.position.z;
+    let pose = BodyPose::level_at(0.0, 0.0, rest + 0.02);
+    let mut on_block = RapierModel::new(robot, p, &terrain, pose, q).unwrap();
+    let z1 = on_block.run_for(&q, 0.5).unwrap().pose.position.z;
+    assert!((z1 - z0 - 0.02).abs() < 0.001, "{z0} → {z1}");
+}
+
+fn toml_terrain(text: &str) -> Vec<TerrainConfig> {
+    #[derive(serde::Deserialize)]
+    struct T {
+        terrain: Vec<TerrainConfig>,
+    }
+    let t: T = toml::from_str(text).unwrap();
+    t.terrain
+}
+
+/// The scripted tripod walk from `x0` on the terrain track for `seconds`; returns the samples
+/// (x, z, roll, pitch, margin) every 10 ms and the final state.
+fn walk_on_terrain(x0: f64, seconds: f64) -> (Vec<[f64; 5]>, hexapod_sim::SimState) {
+    let robot = robot();
+    let course = hexapod_nav::Course::parse(
+        include_str!("../../../config/terrain_course.toml"),
+        "config/terrain_course.toml",
+    )
+    .unwrap();
+    let p = RapierParams::default();
+    let ground = hexapod_sim::terrain::height_at(&course.terrain, x0, 0.0);
+    let pose = BodyPose::level_at(x0, 0.0, robot.standing_height + p.foot_radius_m + ground);
+    let q = robot.standing_angles().unwrap();
+    let mut sim = RapierModel::new(robot.clone(), p, &course.terrain, pose, q).unwrap();
+    let script = TripodScript {
+        step_length_m: 0.05,
+        period_s: 1.0,
+        lift_m: 0.04,
+    };
+    let mut targets = q;
+    let mut out = Vec::new();
+    let n = (seconds / p.dt_s).round() as usize;
+    for k in 0..n {
+        if k % 20 == 0 {
+            targets = script.joints(&robot, k as f64 * p.dt_s).unwrap();
+        }
+        let s = sim.step(&targets).unwrap();
+        if k % 10 == 0 {
+            out.push([
+                s.pose.position.x,
+                s.pose.position.z,
+                s.pose.roll,
+                s.pose.pitch,
+                s.stability_margin.unwrap_or(f64::NAN),
+            ]);
+        }
+    }
+    (out, *sim.state())
+}
+
+#[test]
+fn walks_up_the_9_degree_ramp_and_down_the_15_degree_ramp() {
+    let (samples, end) = walk_on_terrain(0.6, 27.0);
+    let rest = robot().standing_height + RapierParams::default().foot_radius_m;
+    let plateau = 0.12671;
+    let z_max = samples.iter().map(|s| s[1]).fold(0.0, f64::max);
+    assert!(
+        (z_max - (plateau + rest)).abs() < 0.01,
+        "highest {z_max} m, plateau at {} m",
+        plateau + rest
+    );
+    // The body pitches with the slopes: nose up 9° on the way up, down 15° on the way down.
+    let up = samples.iter().map(|s| s[3]).fold(0.0, f64::min);
+    let down = samples.iter().map(|s| s[3]).fold(0.0, f64::max);
+    assert!((up + 9f64.to_radians()).abs() < 2f64.to_radians(), "{up}");
+    assert!(
+        (down - 15f64.to_radians()).abs() < 3f64.to_radians(),
+        "{down}"
+    );
+    // Never slips back, never tips; the centre of pressure stays in the support.
+    for w in samples.windows(100) {
+        assert!(w[99][0] > w[0][0], "slips back near x = {}", w[0][0]);
+    }
+    assert!(samples.iter().all(|s| s[2].abs() < 0.1));
+    assert!(samples.iter().all(|s| s[4].is_nan() || s[4] > -1e-9));
+    assert!(end.pose.position.x > 3.0, "ends at {:?}", end.pose.position);
+    assert!((end.pose.position.z - rest).abs() < 0.005);
+}
+
+#[test]
+fn climbs_a_2_cm_edge_and_crosses_the_hump_field() {
+    let rest = robot().standing_height + RapierParams::default().foot_radius_m;
+    let (samples, _) = walk_on_terrain(3.1, 7.0);
+    // All six feet on the board (3.4–3.9 m) while the body is within 3.58–3.72 m.
+    let on_board: Vec<_> = samples
+        .iter()
+        .filter(|s| (3.58..3.72).contains(&s[0]))
+        .collect();
+    assert!(on_board.len() > 50);
+    for s in on_board {
+        assert!((s[1] - rest - 0.02).abs() < 0.006, "{s:?}");
+    }
+    let (samples, end) = walk_on_terrain(4.1, 20.0);
+    assert!(
+        end.pose.position.x > 5.6,
+        "stuck at {:?}",
+        end.pose.position
+    );
+    assert!(
+        samples.iter().all(|s| s[2].abs() < 0.3 && s[3].abs() < 0.3),
+        "tips"
+    );
+    assert!(samples.iter().all(|s| s[4].is_nan() || s[4] > -1e-9));
+}
