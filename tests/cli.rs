@@ -396,14 +396,22 @@ fn calibrate_moves_one_servo_and_saves_the_result() {
     assert_eq!(l1.center_us[0], 1520.0);
     assert_eq!(l1.direction[0], -1);
     assert_eq!(l1.center_us[1], 1450.0);
-    // The board saw the coxa at its new centre.
-    let b = emu.board.lock().unwrap();
-    assert!(b.malformed.is_empty(), "{:?}", b.malformed);
-    assert!(
+    // The board saw the coxa at its new centre (the emulator's reader thread may still be
+    // parsing the last bytes the process wrote before it exited: wait for it, up to 10 s).
+    let seen = |b: &hexapod_driver::emulator::Board| {
         b.frames
             .iter()
             .any(|(m, _)| m.contains(&(l1.channels[0], 1520)))
-    );
+    };
+    for _ in 0..1000 {
+        if seen(&emu.board.lock().unwrap()) {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    let b = emu.board.lock().unwrap();
+    assert!(b.malformed.is_empty(), "{:?}", b.malformed);
+    assert!(seen(&b));
     std::fs::remove_dir_all(&dir).ok();
 }
 
