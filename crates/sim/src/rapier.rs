@@ -297,16 +297,7 @@ impl RapierModel {
 
         let body_pose = pose.transform();
         let b = &robot.body;
-        let body = world.bodies.insert(
-            RigidBodyBuilder::dynamic()
-                .pose(to_pose(&body_pose))
-                .additional_mass_properties(MassProperties::with_inertia_matrix(
-                    to_vec(&b.com),
-                    b.mass as f32,
-                    mat3(&b.inertia),
-                ))
-                .can_sleep(false),
-        );
+        let body = world.bodies.insert(rigid_part(&body_pose, b));
         // The body plate: a box over the leg mounts.
         let (mut hx, mut hy) = (0.02_f64, 0.02_f64);
         for leg in robot.legs() {
@@ -314,10 +305,7 @@ impl RapierModel {
             hy = hy.max(leg.mount.translation.y.abs());
         }
         world.colliders.insert_with_parent(
-            ColliderBuilder::cuboid(hx as f32, hy as f32, 0.02)
-                .density(0.0)
-                .friction(params.friction_coefficient as f32)
-                .collision_groups(robot_groups()),
+            robot_part(ColliderBuilder::cuboid(hx as f32, hy as f32, 0.02), &params),
             body,
             &mut world.bodies,
         );
@@ -333,16 +321,7 @@ impl RapierModel {
             for k in 0..3 {
                 let frame_pose = parent_pose * t[k];
                 let m = &leg.links[k].mass;
-                let handle = world.bodies.insert(
-                    RigidBodyBuilder::dynamic()
-                        .pose(to_pose(&frame_pose))
-                        .additional_mass_properties(MassProperties::with_inertia_matrix(
-                            to_vec(&m.com),
-                            m.mass as f32,
-                            mat3(&m.inertia),
-                        ))
-                        .can_sleep(false),
-                );
+                let handle = world.bodies.insert(rigid_part(&frame_pose, m));
                 links[i][k] = handle;
                 // Parent ← DH frame at zero angle: the mount for the coxa, else the fixed part
                 // of the DH transform.
@@ -388,21 +367,25 @@ impl RapierModel {
                 if k >= 1 {
                     let end = if k == 2 { next * 0.7 } else { next };
                     world.colliders.insert_with_parent(
-                        ColliderBuilder::capsule_from_endpoints(Vector::ZERO, to_vec(&end), 0.008)
-                            .density(0.0)
-                            .friction(params.friction_coefficient as f32)
-                            .collision_groups(robot_groups()),
+                        robot_part(
+                            ColliderBuilder::capsule_from_endpoints(
+                                Vector::ZERO,
+                                to_vec(&end),
+                                0.008,
+                            ),
+                            &params,
+                        ),
                         handle,
                         &mut world.bodies,
                     );
                 }
                 if k == 2 {
                     feet[i] = world.colliders.insert_with_parent(
-                        ColliderBuilder::ball(params.foot_radius_m as f32)
-                            .translation(to_vec(&leg.foot_in_tibia()))
-                            .density(0.0)
-                            .friction(params.friction_coefficient as f32)
-                            .collision_groups(robot_groups()),
+                        robot_part(
+                            ColliderBuilder::ball(params.foot_radius_m as f32)
+                                .translation(to_vec(&leg.foot_in_tibia())),
+                            &params,
+                        ),
                         handle,
                         &mut world.bodies,
                     );
@@ -433,7 +416,6 @@ impl RapierModel {
         let joints_arr: [[Joint; 3]; 6] =
             std::array::from_fn(|i| std::array::from_fn(|k| joint_list[3 * i + k]));
         let servos = joints.map(|leg| leg.map(ServoState::at));
-        let orientation = UnitQuaternion::from_rotation_matrix(&pose.rotation());
         let mut m = Self {
             robot,
             params,
@@ -447,22 +429,7 @@ impl RapierModel {
             last_qd: [[0.0; 3]; 6],
             last_v: Vector3::zeros(),
             last_w: Vector3::zeros(),
-            state: SimState {
-                step: 0,
-                time_s: 0.0,
-                pose,
-                orientation,
-                velocity: Vector3::zeros(),
-                angular_velocity: Vector3::zeros(),
-                joint_angles: joints,
-                joint_velocities: [[0.0; 3]; 6],
-                joint_torques: [[0.0; 3]; 6],
-                foot_positions: [Vector3::zeros(); 6],
-                foot_forces: [Vector3::zeros(); 6],
-                in_contact: [false; 6],
-                zmp: None,
-                stability_margin: None,
-            },
+            state: SimState::at_rest(pose, joints),
         };
         m.state.foot_positions = m.robot.feet_in_world(&pose, &joints);
         Ok(m)
@@ -710,15 +677,6 @@ impl RapierModel {
         }
     }
 
-    /// Run with constant targets for `duration_s`.
-    pub fn run(&mut self, targets: &JointAngles, duration_s: f64) -> Result<&SimState, SimError> {
-        let n = (duration_s / self.params.dt_s).round() as u64;
-        for _ in 0..n {
-            self.step(targets)?;
-        }
-        Ok(&self.state)
-    }
-
     fn diverged(&self, body: &str, what: &str) -> SimError {
         SimError::Diverged {
             step: self.state.step,
@@ -758,6 +716,26 @@ impl RapierModel {
         }
         Ok(())
     }
+}
+
+/// A dynamic rigid body at `pose` with the mass properties of a robot part (its colliders
+/// carry no mass).
+fn rigid_part(pose: &Transform, m: &hexapod_kinematics::MassProperties) -> RigidBodyBuilder {
+    RigidBodyBuilder::dynamic()
+        .pose(to_pose(pose))
+        .additional_mass_properties(MassProperties::with_inertia_matrix(
+            to_vec(&m.com),
+            m.mass as f32,
+            mat3(&m.inertia),
+        ))
+        .can_sleep(false)
+}
+
+/// A massless collider of the robot, touching only the terrain.
+fn robot_part(b: ColliderBuilder, params: &RapierParams) -> ColliderBuilder {
+    b.density(0.0)
+        .friction(params.friction_coefficient as f32)
+        .collision_groups(robot_groups())
 }
 
 fn mat3(m: &Matrix3<f64>) -> rapier3d::math::Matrix {

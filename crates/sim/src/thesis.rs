@@ -180,6 +180,28 @@ pub struct SimState {
     pub stability_margin: Option<f64>,
 }
 
+impl SimState {
+    /// At rest at `pose` with the given joint angles, at t = 0, before any contact.
+    pub fn at_rest(pose: BodyPose, joints: JointAngles) -> Self {
+        SimState {
+            step: 0,
+            time_s: 0.0,
+            pose,
+            orientation: UnitQuaternion::from_rotation_matrix(&pose.rotation()),
+            velocity: Vector3::zeros(),
+            angular_velocity: Vector3::zeros(),
+            joint_angles: joints,
+            joint_velocities: [[0.0; 3]; 6],
+            joint_torques: [[0.0; 3]; 6],
+            foot_positions: [Vector3::zeros(); 6],
+            foot_forces: [Vector3::zeros(); 6],
+            in_contact: [false; 6],
+            zmp: None,
+            stability_margin: None,
+        }
+    }
+}
+
 /// The seed's model of the whole robot.
 #[derive(Debug, Clone)]
 pub struct ThesisModel {
@@ -295,22 +317,7 @@ impl ThesisModel {
             feet: [FootContact::default(); 6],
             torques: [[0.0; 3]; 6],
             accel,
-            state: SimState {
-                step: 0,
-                time_s: 0.0,
-                pose,
-                orientation,
-                velocity: Vector3::zeros(),
-                angular_velocity: Vector3::zeros(),
-                joint_angles: joints,
-                joint_velocities: [[0.0; 3]; 6],
-                joint_torques: [[0.0; 3]; 6],
-                foot_positions: [Vector3::zeros(); 6],
-                foot_forces: [Vector3::zeros(); 6],
-                in_contact: [false; 6],
-                zmp: None,
-                stability_margin: None,
-            },
+            state: SimState::at_rest(pose, joints),
         };
         m.state.foot_positions = m.robot.feet_in_world(&pose, &joints);
         Ok(m)
