@@ -152,6 +152,9 @@ enum Command {
     Pose,
     /// Print the robot description in effect, as TOML.
     Config,
+    /// Print the robot as URDF (links with masses and inertias, joints at their zero-angle
+    /// frames, ball feet) for ROS tools, MuJoCo or Foxglove's URDF panel.
+    Urdf,
     /// Feed a simulation log's recorded inputs back through the controller and check that every
     /// output matches the log bit for bit; reports the first divergence.
     Replay {
@@ -545,6 +548,10 @@ fn run(cli: Cli) -> Result<()> {
         Command::Pose => print_pose(&robot),
         Command::Config => {
             print!("{}", cfg.to_toml());
+            Ok(())
+        }
+        Command::Urdf => {
+            print!("{}", robot.to_urdf());
             Ok(())
         }
         Command::Replay { log } => {

@@ -56,6 +56,44 @@ fn default_command_prints_the_standing_pose() {
 }
 
 #[test]
+fn urdf_command_prints_the_robot() {
+    let out = hexapodd(&["urdf"]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.starts_with("<?xml"));
+    assert_eq!(text.matches("type=\"revolute\"").count(), 18);
+    assert_eq!(text.matches("<link name=").count(), 19);
+}
+
+#[test]
+fn sim_runs_on_the_rapier_model() {
+    let dir = scratch("hexapodd-rapier");
+    let summary = dir.join("summary.json");
+    let out = hexapodd(&[
+        "--sim",
+        "--model",
+        "rapier",
+        "--course",
+        TEST_COURSE,
+        "--goals",
+        "1",
+        "--duration",
+        "3",
+        "--log",
+        "none",
+        "--quiet",
+        "--summary",
+        summary.to_str().unwrap(),
+    ]);
+    // Three seconds do not reach the goal: the run ends on the duration, with a summary.
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    assert!(s["distance_m"].as_f64().unwrap() > 0.1, "{s}\n{out:?}");
+    assert!((s["sim_time_s"].as_f64().unwrap() - 3.0).abs() < 0.05);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn config_command_round_trips() {
     let out = hexapodd(&["config"]);
     assert!(out.status.success());

@@ -29,6 +29,7 @@ pub mod dynamics;
 pub mod io;
 pub mod leg;
 pub mod model;
+pub mod urdf;
 pub mod zmp;
 
 pub use command::GaitCommand;

@@ -94,6 +94,12 @@ fn at_rest_the_feet_carry_the_weight_at_the_thesis_models_height() {
     let dz = z - p.foot_radius_m - th;
     assert!(dz.abs() < 0.002, "rest height differs by {dz} m");
     let s = sim.state();
+    // Every foot is down on the floor. (With rigid contacts six feet over-determine the
+    // load: after the tumble a diagonal pair may touch carrying nothing.)
+    for (i, f) in s.foot_positions.iter().enumerate() {
+        assert!((f.z - p.foot_radius_m).abs() < 0.002, "foot {i} at {f:?}");
+    }
+    assert!(s.in_contact.iter().filter(|&&c| c).count() >= 4);
     assert!(s.pose.roll.abs() < 0.01 && s.pose.pitch.abs() < 0.01);
     assert!(
         s.pose.position.xy().norm() < 0.005,
@@ -363,4 +369,142 @@ fn climbs_a_2_cm_edge_and_crosses_the_hump_field() {
         "tips"
     );
     assert!(samples.iter().all(|s| s[4].is_nan() || s[4] > -1e-9));
+}
+
+/// App. G.1 on the rapier model: one step of `joint` on L1, body held fixed; the foot's world
+/// position (the rapier bodies', not FK of the angles) relative to L1's mount, per step.
+fn fixed_base_step(
+    joint: usize,
+    step: f64,
+    seconds: f64,
+) -> Vec<hexapod_kinematics::nalgebra::Vector3<f64>> {
+    let robot = robot();
+    let mut sim = RapierModel::standing(robot.clone(), RapierParams::default(), &[]).unwrap();
+    sim.fix_body(true);
+    let mut targets = sim.state().joint_angles;
+    targets[0] = [0.0; 3];
+    // Settle at zero angles first, then step.
+    sim.run_for(&targets, 0.5).unwrap();
+    targets[0][joint] = step;
+    let leg = robot.leg(LegId::L1);
+    let body = sim.state().pose.transform();
+    let mount = body * leg.mount;
+    let mut out = Vec::new();
+    for _ in 0..(seconds / sim.dt_s()).round() as usize {
+        let s = sim.step(&targets).unwrap();
+        let p = mount.inverse_transform_point(&s.foot_positions[0].into());
+        out.push(p.coords);
+    }
+    out
+}
+
+#[test]
+fn coxa_step_moves_the_foot_on_a_circle_in_x_y() {
+    let feet = fixed_base_step(0, FRAC_PI_2, 1.0);
+    let first = feet[0];
+    let r0 = first.xy().norm();
+    for f in &feet {
+        assert!((f.xy().norm() - r0).abs() < 1e-3, "{f:?}");
+        assert!((f.z - first.z).abs() < 2e-3, "{f:?}");
+    }
+    // A quarter turn about the coxa axis.
+    let last = feet.last().unwrap();
+    let expected = hexapod_kinematics::nalgebra::Vector3::new(-first.y, first.x, first.z);
+    assert!(
+        (last - expected).norm() < 0.03 * r0,
+        "{last:?} vs {expected:?}"
+    );
+}
+
+#[test]
+fn femur_step_moves_the_foot_in_the_leg_plane() {
+    let feet = fixed_base_step(1, std::f64::consts::FRAC_PI_3, 1.0);
+    let first = feet[0];
+    for f in &feet {
+        // The leg's plane at zero coxa angle is the x–z plane of {0}.
+        assert!((f.y - first.y).abs() < 1e-3, "{f:?}");
+    }
+    assert!(feet.last().unwrap().z > first.z + 0.04, "the foot rises");
+}
+
+#[test]
+fn a_rolled_drop_lands_on_the_low_side_first_then_settles_level() {
+    let robot = robot();
+    let p = RapierParams::default();
+    let q = robot.standing_angles().unwrap();
+    // Positive roll lowers the right side.
+    let pose = BodyPose::new(
+        hexapod_kinematics::nalgebra::Vector3::new(0.0, 0.0, 0.25),
+        0.0,
+        0.0,
+        std::f64::consts::FRAC_PI_6,
+    );
+    let mut sim = RapierModel::new(robot, p, &[], pose, q).unwrap();
+    let mut touch = [f64::NAN; 6];
+    let mut settled = Vec::new();
+    for k in 0..2500 {
+        let s = sim.step(&q).unwrap();
+        if k >= 2000 {
+            settled.push(s.pose.position);
+        }
+        for (t, &c) in touch.iter_mut().zip(&s.in_contact) {
+            if t.is_nan() && c {
+                *t = s.time_s;
+            }
+        }
+    }
+    let first = |legs: [LegId; 3]| {
+        legs.iter()
+            .map(|l| touch[l.index()])
+            .fold(f64::INFINITY, f64::min)
+    };
+    let right = first([LegId::R1, LegId::R2, LegId::R3]);
+    let left = first([LegId::L1, LegId::L2, LegId::L3]);
+    assert!(left > right + 0.05, "right {right} s, left {left} s");
+    let s = sim.state();
+    // Every foot is down on the floor. (With rigid contacts six feet over-determine the
+    // load: after the tumble a diagonal pair may touch carrying nothing.)
+    for (i, f) in s.foot_positions.iter().enumerate() {
+        assert!((f.z - p.foot_radius_m).abs() < 0.002, "foot {i} at {f:?}");
+    }
+    assert!(s.in_contact.iter().filter(|&&c| c).count() >= 4);
+    assert!(
+        s.pose.roll.abs() < 0.02 && s.pose.pitch.abs() < 0.02,
+        "{:?}",
+        s.pose
+    );
+    // At rest: over the last half second the body moves under 2.5 mm and its height varies by
+    // under 2 mm (the contacts' load shuffling).
+    let (a, b) = (settled[0], settled[settled.len() - 1]);
+    assert!((b - a).norm() < 0.0025, "{a:?} → {b:?}");
+    let (lo, hi) = settled
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
+            (l.min(p.z), h.max(p.z))
+        });
+    assert!(hi - lo < 0.002, "height {lo}..{hi}");
+}
+
+#[test]
+fn extending_one_leg_lifts_that_side() {
+    let robot = robot();
+    let mut sim = RapierModel::standing(robot.clone(), RapierParams::default(), &[]).unwrap();
+    let q0 = sim.state().joint_angles;
+    sim.run_for(&q0, 0.2).unwrap();
+    // App. G.2.3: the left middle leg pushes its foot 2 cm down.
+    let mut feet = *robot.normal_feet();
+    feet[LegId::L2.index()].z -= 0.02;
+    let q1 = robot.ik_body(&feet).unwrap();
+    let s = *sim.run_for(&q1, 1.0).unwrap();
+    let l2 = robot.normal_foot(LegId::L2);
+    let pivot_y = robot.normal_foot(LegId::R2).y;
+    let geometric = (0.02 / (l2.y - pivot_y)).atan();
+    assert!(
+        s.pose.roll > 0.5 * geometric && s.pose.roll < 2.0 * geometric,
+        "roll {} vs {geometric}",
+        s.pose.roll
+    );
+    assert!(!s.in_contact[LegId::L1.index()] && !s.in_contact[LegId::L3.index()]);
+    assert!(s.foot_forces[LegId::L2.index()].z > 0.3 * robot.total_mass() * GRAVITY);
+    assert!(s.stability_margin.unwrap() > 0.0);
 }
