@@ -508,3 +508,36 @@ fn extending_one_leg_lifts_that_side() {
     assert!(s.foot_forces[LegId::L2.index()].z > 0.3 * robot.total_mass() * GRAVITY);
     assert!(s.stability_margin.unwrap() > 0.0);
 }
+
+#[test]
+fn a_robot_on_a_stair_tread_rests_at_the_treads_height() {
+    // Two 1 m treads of 0.11 m going down from 0.22 m: the first tread's top is at 0.11 m, the
+    // second at the floor (left out).
+    let terrain = toml_terrain(
+        r#"
+        [[terrain]]
+        kind = "steps"
+        start = [-0.5, 0.0]
+        heading_rad = 0.0
+        width_m = 1.0
+        count = 2
+        run_m = 1.0
+        rise_m = -0.11
+        base_z_m = 0.22
+        "#,
+    );
+    assert!((hexapod_sim::terrain::height_at(&terrain, 0.0, 0.0) - 0.11).abs() < 1e-12);
+    assert_eq!(hexapod_sim::terrain::height_at(&terrain, 1.0, 0.0), 0.0);
+    let robot = robot();
+    let p = RapierParams::default();
+    let q = robot.standing_angles().unwrap();
+    let rest = robot.standing_height + p.foot_radius_m;
+    let pose = BodyPose::level_at(0.0, 0.0, 0.11 + rest);
+    let mut sim = RapierModel::new(robot, p, &terrain, pose, q).unwrap();
+    let s = sim.run_for(&q, 0.5).unwrap();
+    assert!(
+        (s.pose.position.z - 0.11 - rest).abs() < 0.002,
+        "{}",
+        s.pose.position.z
+    );
+}
