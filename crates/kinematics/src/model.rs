@@ -526,6 +526,18 @@ impl Robot {
     }
 
     /// Total mass of body and legs, kg.
+    /// Half extents (x, y) of the body plate, m: the box over the leg mounts (at least 2 cm).
+    pub fn body_half_extent(&self) -> (f64, f64) {
+        self.legs
+            .iter()
+            .fold((0.02_f64, 0.02_f64), |(hx, hy), leg| {
+                (
+                    hx.max(leg.mount.translation.x.abs()),
+                    hy.max(leg.mount.translation.y.abs()),
+                )
+            })
+    }
+
     pub fn total_mass(&self) -> f64 {
         self.body.mass
             + self

@@ -15,6 +15,11 @@ use crate::model::{MassProperties, Robot, Transform};
 
 /// Radius of the foot sphere, m.
 pub const FOOT_RADIUS_M: f64 = 0.008;
+/// Radius of the femur's and tibia's cylinders, m.
+pub const LIMB_RADIUS_M: f64 = 0.008;
+/// How far along the tibia toward the foot its cylinder reaches (short of the foot sphere, so
+/// the foot alone touches the floor).
+pub const TIBIA_CYLINDER_FRACTION: f64 = 0.7;
 /// Servo stall torque (HS-645MG at 6 V), N·m, and no-load speed, rad/s: the joints' `effort`
 /// and `velocity` limits.
 pub const SERVO_EFFORT_N_M: f64 = 0.94;
@@ -105,11 +110,7 @@ impl Robot {
         let mut out = String::new();
         let _ = writeln!(out, r#"<?xml version="1.0"?>"#);
         let _ = writeln!(out, r#"<robot name="{}">"#, xml_escape(&self.name));
-        let (mut hx, mut hy) = (0.02_f64, 0.02_f64);
-        for leg in self.legs() {
-            hx = hx.max(leg.mount.translation.x.abs());
-            hy = hy.max(leg.mount.translation.y.abs());
-        }
+        let (hx, hy) = self.body_half_extent();
         let _ = writeln!(out, r#"  <link name="body">"#);
         inertial(&mut out, &self.body);
         for tag in ["visual", "collision"] {
@@ -129,13 +130,12 @@ impl Robot {
             for k in 0..3 {
                 let _ = writeln!(out, r#"  <link name="{}">"#, link_name(leg.id, k));
                 inertial(&mut out, &leg.links[k].mass);
-                // The tibia's cylinder stops short of the foot sphere, as the rapier model's.
                 let end = if k == 2 {
-                    leg.foot_in_tibia() * 0.7
+                    leg.foot_in_tibia() * TIBIA_CYLINDER_FRACTION
                 } else {
                     zero[k + 1].translation.vector
                 };
-                limb(&mut out, &end, 0.008);
+                limb(&mut out, &end, LIMB_RADIUS_M);
                 if k == 2 {
                     let f = leg.foot_in_tibia();
                     for tag in ["visual", "collision"] {

@@ -97,9 +97,9 @@ impl Default for RapierParams {
             gravity_m_s2: hexapod_kinematics::GRAVITY,
             floor_z_m: 0.0,
             servo: ServoParams::default(),
-            stall_torque_n_m: 0.94,
+            stall_torque_n_m: hexapod_kinematics::urdf::SERVO_EFFORT_N_M,
             friction_coefficient: 0.6,
-            foot_radius_m: 0.008,
+            foot_radius_m: hexapod_kinematics::urdf::FOOT_RADIUS_M,
             motor_stiffness_n_m_rad: 50.0,
             motor_damping_n_m_s: 0.4,
             contact_frequency_hz: 30.0,
@@ -299,11 +299,7 @@ impl RapierModel {
         let b = &robot.body;
         let body = world.bodies.insert(rigid_part(&body_pose, b));
         // The body plate: a box over the leg mounts.
-        let (mut hx, mut hy) = (0.02_f64, 0.02_f64);
-        for leg in robot.legs() {
-            hx = hx.max(leg.mount.translation.x.abs());
-            hy = hy.max(leg.mount.translation.y.abs());
-        }
+        let (hx, hy) = robot.body_half_extent();
         world.colliders.insert_with_parent(
             robot_part(ColliderBuilder::cuboid(hx as f32, hy as f32, 0.02), &params),
             body,
@@ -365,13 +361,17 @@ impl RapierModel {
                     t[k + 1].translation.vector
                 };
                 if k >= 1 {
-                    let end = if k == 2 { next * 0.7 } else { next };
+                    let end = if k == 2 {
+                        next * hexapod_kinematics::urdf::TIBIA_CYLINDER_FRACTION
+                    } else {
+                        next
+                    };
                     world.colliders.insert_with_parent(
                         robot_part(
                             ColliderBuilder::capsule_from_endpoints(
                                 Vector::ZERO,
                                 to_vec(&end),
-                                0.008,
+                                hexapod_kinematics::urdf::LIMB_RADIUS_M as f32,
                             ),
                             &params,
                         ),
