@@ -17,11 +17,12 @@
 //! until the next command.
 
 use hexapod_kinematics::nalgebra::{Rotation2, Vector2, Vector3};
-use hexapod_kinematics::{GaitCommand, JointAngles, LegId, Robot};
+use hexapod_kinematics::{BodyPose, GaitCommand, JointAngles, LegId, Robot, SupportPolygon};
 use serde::{Deserialize, Serialize};
 
 use crate::constraints::{ConstraintError, Constraints, LegGeometry, Limits, Solver, extremes};
 use crate::pattern::{Pattern, PatternError};
+use crate::posture::{BodyOffset, PostureConfig, PostureReport, Stance, scale_to_feasible, solve};
 use crate::trajectory::{ProfileError, SwingProfile, hermite};
 
 /// The built-in gait settings (`config/gait.toml`).
@@ -60,6 +61,9 @@ pub struct GaitConfig {
     pub swing: SwingProfile,
     #[serde(default)]
     pub constraints: Constraints,
+    /// Body posture: rates, margins and the single-leg lift.
+    #[serde(default)]
+    pub posture: PostureConfig,
 }
 
 /// Gait errors.
@@ -79,6 +83,8 @@ pub enum GaitError {
     Period(f64),
     #[error("the normal foot positions are not reachable at the gait's height: {0}")]
     Standing(String),
+    #[error("leg {leg} cannot be lifted: {why}")]
+    Lift { leg: LegId, why: String },
 }
 
 impl GaitConfig {
@@ -152,6 +158,9 @@ impl GaitConfig {
         self.swing
             .validate()
             .map_err(|e: ProfileError| invalid("swing.heights", e.to_string()))?;
+        self.posture
+            .validate()
+            .map_err(|(key, message)| invalid(key, message))?;
         let c = &self.constraints;
         let checks = [
             ("constraints.reach_min", c.reach_min, c.reach_min >= 0.0),
@@ -216,6 +225,24 @@ pub struct GaitOutput {
     /// at the start of the tick, m, and rotation, rad (positive left).
     pub body_moved: Vector2<f64>,
     pub body_turned: f64,
+    /// The body offset the joints were solved for this tick (the feet are given in the neutral
+    /// frame; the joints put them there with the body at this offset).
+    pub body: BodyOffset,
+    /// The posture request and what was granted of it.
+    pub posture: PostureReport,
+    /// The leg lifted by [`Generator::lift_leg`], while it is up or on its way.
+    pub lifted: Option<LegId>,
+}
+
+/// A single-leg lift in progress.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Lift {
+    leg: LegId,
+    /// The body offset that keeps the other five feet's margin (the request plus a shift).
+    offset: BodyOffset,
+    /// Where the lifted foot goes, neutral frame.
+    raised: Vector3<f64>,
+    lowering: bool,
 }
 
 /// The gait generator's state.
@@ -235,6 +262,12 @@ pub struct Generator {
     phase: f64,
     lift: [Vector3<f64>; 6],
     lift_s: [f64; 6],
+    posture: PostureConfig,
+    /// The user's body offset request, and the feasible offset the body moves towards.
+    body_request: BodyOffset,
+    body_target: BodyOffset,
+    leg_lift: Option<Lift>,
+    pending_pattern: Option<Pattern>,
     out: GaitOutput,
 }
 
@@ -269,6 +302,11 @@ impl Generator {
             phase: 0.0,
             lift: feet,
             lift_s: [0.0; 6],
+            posture: cfg.posture,
+            body_request: BodyOffset::ZERO,
+            body_target: BodyOffset::ZERO,
+            leg_lift: None,
+            pending_pattern: None,
             out: GaitOutput {
                 feet,
                 swinging: [false; 6],
@@ -281,6 +319,9 @@ impl Generator {
                 standing: true,
                 body_moved: Vector2::zeros(),
                 body_turned: 0.0,
+                body: BodyOffset::ZERO,
+                posture: PostureReport::default(),
+                lifted: None,
             },
         })
     }
@@ -305,6 +346,266 @@ impl Generator {
         Ok(())
     }
 
+    /// The posture settings.
+    pub fn posture(&self) -> &PostureConfig {
+        &self.posture
+    }
+
+    /// Request a body offset (neutral frame; applied on top of the gait while walking). The
+    /// body moves there at the posture rates; a request beyond the reach, joint or stability
+    /// limits of the feet as they are now is scaled back along its ray to the nearest feasible
+    /// offset, which is what the report grants. While a leg is lifted the request waits until
+    /// the leg is down again.
+    pub fn set_body(&mut self, request: BodyOffset) -> PostureReport {
+        self.body_request = request;
+        if self.leg_lift.is_some() {
+            self.out.posture.requested = request;
+            return self.out.posture;
+        }
+        let report = self.feasible(&request);
+        self.body_target = report.granted;
+        self.out.posture = report;
+        report
+    }
+
+    fn feasible(&self, request: &BodyOffset) -> PostureReport {
+        let o = &self.out;
+        let support: [bool; 6] = std::array::from_fn(|k| !o.swinging[k]);
+        let stance = Stance {
+            feet: &o.feet,
+            support: o.standing.then_some(&support),
+        };
+        let robot = self.geometry.robot();
+        match scale_to_feasible(robot, &stance, &BodyOffset::ZERO, request, &self.posture) {
+            Some((granted, _, limit)) => PostureReport {
+                requested: *request,
+                granted,
+                limit,
+            },
+            None => PostureReport {
+                requested: *request,
+                granted: o.body,
+                limit: solve(robot, &stance, &BodyOffset::ZERO, &self.posture).err(),
+            },
+        }
+    }
+
+    /// Switch to another pattern; it takes effect the next time the robot stands with every
+    /// foot at its normal position (at once when standing).
+    pub fn set_pattern(&mut self, pattern: Pattern) -> Result<(), PatternError> {
+        pattern.validate()?;
+        self.pending_pattern = Some(pattern);
+        Ok(())
+    }
+
+    /// Lift one leg (to wave, or to free a stuck foot) while standing, or lower it (`None`).
+    /// First the body shifts over the other five feet so that the centre of mass is at least
+    /// `posture.lift_margin_m` inside their support polygon with the leg up; then the foot
+    /// rises by `posture.lift_height_m` (less when that is out of reach). Lowering reverses
+    /// both. Walking commands wait until the leg is down.
+    pub fn lift_leg(&mut self, leg: Option<LegId>) -> Result<(), GaitError> {
+        let Some(leg) = leg else {
+            if let Some(l) = &mut self.leg_lift {
+                l.lowering = true;
+            }
+            return Ok(());
+        };
+        if let Some(l) = &mut self.leg_lift {
+            if l.leg == leg {
+                l.lowering = false;
+                return Ok(());
+            }
+            return Err(GaitError::Lift {
+                leg,
+                why: format!("leg {} is lifted", l.leg),
+            });
+        }
+        if !self.out.standing {
+            return Err(GaitError::Lift {
+                leg,
+                why: "the robot is walking; stop first".into(),
+            });
+        }
+        let (offset, raised) = self.plan_lift(leg)?;
+        self.leg_lift = Some(Lift {
+            leg,
+            offset,
+            raised,
+            lowering: false,
+        });
+        self.body_target = offset;
+        Ok(())
+    }
+
+    /// The body offset and raised foot of a lift of `leg` from standing.
+    fn plan_lift(&self, leg: LegId) -> Result<(BodyOffset, Vector3<f64>), GaitError> {
+        let robot = self.geometry.robot();
+        let k = leg.index();
+        let feet = self.out.feet;
+        let others: [bool; 6] = std::array::from_fn(|i| i != k);
+        let pts: Vec<Vector2<f64>> = (0..6).filter(|&i| i != k).map(|i| feet[i].xy()).collect();
+        let polygon = SupportPolygon::from_points(&pts);
+        let centre = pts.iter().sum::<Vector2<f64>>() / pts.len() as f64;
+        let need = self.posture.lift_margin_m;
+        let lift_cfg = PostureConfig {
+            min_margin_m: need,
+            ..self.posture
+        };
+        let mut last = String::from("no body shift found");
+        for fraction in [1.0, 0.75, 0.5, 0.25] {
+            let mut raised_feet = feet;
+            raised_feet[k].z += fraction * self.posture.lift_height_m;
+            let mut offset = self.body_request;
+            for _ in 0..30 {
+                let free = Stance {
+                    feet: &raised_feet,
+                    support: None,
+                };
+                let q = match solve(robot, &free, &offset, &self.posture) {
+                    Ok(q) => q,
+                    Err(e) => {
+                        last = e.to_string();
+                        break;
+                    }
+                };
+                let pose = BodyPose::new(offset.translation, offset.yaw, offset.pitch, offset.roll);
+                let com = robot.center_of_mass(&pose, &q).xy();
+                let margin = polygon.stability_margin(&com).unwrap_or(f64::NEG_INFINITY);
+                if margin >= need {
+                    // The shifted body must also stand on all six, and the foot must rise.
+                    let up = Stance {
+                        feet: &raised_feet,
+                        support: Some(&others),
+                    };
+                    let down = Stance {
+                        feet: &feet,
+                        support: Some(&[true; 6]),
+                    };
+                    match solve(robot, &down, &offset, &self.posture)
+                        .and_then(|_| solve(robot, &up, &offset, &lift_cfg))
+                    {
+                        Ok(_) => return Ok((offset, raised_feet[k])),
+                        Err(e) => {
+                            last = e.to_string();
+                            break;
+                        }
+                    }
+                }
+                // Shift the body towards the middle of the five feet by the shortfall (the
+                // centre of mass follows the body less than one to one: iterate).
+                let to_centre = centre - com;
+                let dist = to_centre.norm();
+                if dist < 1e-9 {
+                    last = format!("the best margin over the other five feet is {margin:.4} m");
+                    break;
+                }
+                let step = (need - margin + 0.002).min(dist);
+                offset.translation.x += to_centre.x / dist * step;
+                offset.translation.y += to_centre.y / dist * step;
+            }
+        }
+        Err(GaitError::Lift { leg, why: last })
+    }
+
+    /// Standing: every foot to its normal position (the lifted one to its raised point once
+    /// the body is over the other five), the body towards its target; the joints solved for
+    /// both and held to the joint speed limit.
+    fn stand(&mut self, next_body: BodyOffset, dt: f64) {
+        let height = self.geometry.height();
+        let normal = *self.geometry.normal();
+        let robot = self.geometry.robot();
+        let max_move = self.max_foot_speed * dt;
+        let max_dq = self.max_joint_speed * dt;
+        let o = &mut self.out;
+        o.body_moved = Vector2::zeros();
+        o.body_turned = 0.0;
+        let ground = |k: usize| Vector3::new(normal[k].x, normal[k].y, -height);
+        let reached = |a: &BodyOffset, b: &BodyOffset| {
+            (a.translation - b.translation).norm() < 1e-6
+                && (a.roll - b.roll).abs() < 1e-6
+                && (a.pitch - b.pitch).abs() < 1e-6
+                && (a.yaw - b.yaw).abs() < 1e-6
+        };
+        let mut feet = o.feet;
+        for (k, foot) in feet.iter_mut().enumerate() {
+            let target = match &self.leg_lift {
+                Some(l) if l.leg.index() == k && !l.lowering && reached(&o.body, &l.offset) => {
+                    l.raised
+                }
+                _ => ground(k),
+            };
+            let d = target - *foot;
+            *foot += if d.norm() > max_move {
+                d * (max_move / d.norm())
+            } else {
+                d
+            };
+        }
+        let support: [bool; 6] = std::array::from_fn(|k| (feet[k] - ground(k)).norm() < 1e-4);
+        let solve_at = |feet: &[Vector3<f64>; 6], body: &BodyOffset| {
+            let stance = Stance {
+                feet,
+                support: Some(&support),
+            };
+            solve(robot, &stance, body, &self.posture)
+        };
+        let mut body = next_body;
+        let mut solved = solve_at(&feet, &body).or_else(|_| {
+            body = o.body;
+            solve_at(&feet, &body)
+        });
+        if let Ok(q) = solved {
+            let worst = (0..6)
+                .flat_map(|k| (0..3).map(move |j| (k, j)))
+                .map(|(k, j)| (q[k][j] - o.joints[k][j]).abs())
+                .fold(0.0, f64::max);
+            if worst > max_dq {
+                // Joint motion is locally linear in the pose change: scale it down.
+                let f = 0.98 * max_dq / worst;
+                body = o.body.lerp(&body, f);
+                for (k, foot) in feet.iter_mut().enumerate() {
+                    *foot = o.feet[k] + (*foot - o.feet[k]) * f;
+                }
+                solved = solve_at(&feet, &body);
+            }
+        }
+        match solved {
+            Ok(q) => {
+                o.feet = feet;
+                o.joints = q;
+                o.body = body;
+                o.held = [false; 6];
+            }
+            Err(_) => o.held = [true; 6],
+        }
+        o.swinging = std::array::from_fn(|k| !support[k]);
+        o.lifted = self.leg_lift.map(|l| l.leg);
+        if let Some(l) = self.leg_lift
+            && l.lowering
+            && (o.feet[l.leg.index()] - ground(l.leg.index())).norm() < 1e-9
+        {
+            // Down: the body returns to the user's request.
+            self.leg_lift = None;
+            o.lifted = None;
+            let report = self.feasible(&self.body_request);
+            self.body_target = report.granted;
+            self.out.posture = report;
+        }
+        let o = &mut self.out;
+        o.standing = self.leg_lift.is_none()
+            && o.feet
+                .iter()
+                .enumerate()
+                .all(|(k, f)| (f - ground(k)).norm() < 1e-4);
+        if o.standing
+            && let Some(p) = self.pending_pattern.take()
+        {
+            self.pattern = p;
+            self.phase = 0.0;
+            o.phase = 0.0;
+        }
+    }
+
     /// Advance by `dt` s under `cmd`.
     pub fn step(&mut self, cmd: &GaitCommand, dt: f64) -> Result<&GaitOutput, GaitError> {
         if !(dt.is_finite() && dt > 0.0) {
@@ -313,6 +614,18 @@ impl Generator {
         if !cmd.is_finite() {
             return Err(ConstraintError::NotFinite(*cmd).into());
         }
+        let requested = *cmd;
+        // A lifted leg: walking waits until it is down.
+        let cmd = if self.leg_lift.is_some() {
+            &GaitCommand::STOP
+        } else {
+            cmd
+        };
+        let next_body = self.out.body.approach(
+            &self.body_target,
+            self.posture.max_speed_m_s * dt,
+            self.posture.max_rate_rad_s * dt,
+        );
         // Ramp the stride towards the request: its velocity vector and its rotation.
         let stride =
             |c: &GaitCommand| Vector2::new(c.direction.cos(), c.direction.sin()) * c.step_length;
@@ -338,7 +651,7 @@ impl Generator {
             rotation,
         };
         let mut limits = self.geometry.resolve(&ramped, self.solver)?;
-        limits.requested = *cmd;
+        limits.requested = requested;
         self.current = limits.granted;
         let g = limits.granted;
         let ext = extremes(self.geometry.normal(), &g);
@@ -356,14 +669,31 @@ impl Generator {
             .iter()
             .zip(&normal)
             .all(|(f, n)| (f.xy() - n).norm() < 1e-4 && (f.z + height).abs() < 1e-4);
-        if at_rest && settled {
-            o.standing = true;
-            o.swinging = [false; 6];
-            o.body_moved = Vector2::zeros();
-            o.body_turned = 0.0;
+        if (at_rest && settled) || self.leg_lift.is_some() {
+            if self.leg_lift.is_none() && next_body == o.body && self.pending_pattern.is_none() {
+                o.standing = true;
+                o.swinging = [false; 6];
+                o.body_moved = Vector2::zeros();
+                o.body_turned = 0.0;
+                return Ok(&self.out);
+            }
+            self.stand(next_body, dt);
             return Ok(&self.out);
         }
         o.standing = false;
+        // Walking: the body offset moves on while the feet it is solved for stay reachable.
+        let robot = self.geometry.robot();
+        let free = Stance {
+            feet: &o.feet,
+            support: None,
+        };
+        if solve(robot, &free, &next_body, &self.posture).is_ok() {
+            o.body = next_body;
+        } else if solve(robot, &free, &o.body, &self.posture).is_err() {
+            o.body = scale_to_feasible(robot, &free, &BodyOffset::ZERO, &o.body, &self.posture)
+                .map_or(BodyOffset::ZERO, |(b, _, _)| b);
+        }
+        let body = o.body;
         let beta = self.pattern.duty;
         let next = (self.phase + dt / self.period).rem_euclid(1.0);
         // The body's commanded motion this tick: v and θ per stance phase.
@@ -425,7 +755,7 @@ impl Generator {
             let max_dq = self.max_joint_speed * dt;
             let mut solved = None;
             for _ in 0..8 {
-                match model.ik_body(&(foot + step)) {
+                match model.ik_body(&body.to_body(&(foot + step))) {
                     Ok(q) => {
                         let worst = (0..3).map(|j| (q[j] - q0[j]).abs()).fold(0.0, f64::max);
                         if worst <= max_dq * (1.0 + 1e-9) {

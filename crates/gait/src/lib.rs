@@ -6,6 +6,7 @@
 //!   by closed forms or numerically, with a report of what was limited and why.
 //! - [`trajectory`]: the swing height profile through N knots.
 //! - [`generator`]: command in, six foot targets out, at any control rate.
+//! - [`posture`]: the body's offset over planted feet, its computed limits, a single-leg lift.
 //! - [`optimize`]: Nelder–Mead over the swing profile, with the cost as a closure so this crate
 //!   does not depend on the simulator.
 
@@ -13,9 +14,11 @@ pub mod constraints;
 pub mod generator;
 pub mod optimize;
 pub mod pattern;
+pub mod posture;
 pub mod trajectory;
 
 pub use constraints::{Constraints, Extreme, LegGeometry, Limits, Reason, Solver};
 pub use generator::{DEFAULT_GAIT_TOML, GaitConfig, GaitError, GaitOutput, Generator, PatternSpec};
 pub use pattern::Pattern;
+pub use posture::{BodyOffset, PostureConfig, PostureLimit, PostureReport};
 pub use trajectory::SwingProfile;
