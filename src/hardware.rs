@@ -60,6 +60,10 @@ pub struct SerialOptions {
     pub quiet: bool,
     /// With a camera: run the mission instead of the open-loop command.
     pub vision: Option<VisionSetup>,
+    /// Teleoperation input: drive by hand instead of the open-loop command.
+    pub teleop: Option<crate::teleop_input::Feed>,
+    /// Draw the teleop status in the terminal (a live feed).
+    pub teleop_ui: bool,
 }
 
 /// What a hardware run did.
@@ -76,6 +80,8 @@ pub struct SerialSummary {
     pub bytes_sent: u64,
     pub frames_seen: u64,
     pub mission: Option<String>,
+    /// How a teleoperated run ended.
+    pub teleop: Option<String>,
 }
 
 impl std::fmt::Display for SerialSummary {
@@ -96,6 +102,9 @@ impl std::fmt::Display for SerialSummary {
         )?;
         if let Some(m) = &self.mission {
             write!(f, "\nmission: {m}; camera frames used {}", self.frames_seen)?;
+        }
+        if let Some(t) = &self.teleop {
+            write!(f, "\nteleop: {t}")?;
         }
         Ok(())
     }
@@ -216,6 +225,23 @@ pub fn run_serial(mut o: SerialOptions, stop: Arc<AtomicBool>) -> Result<SerialS
         None => (None, None),
     };
     let mut mission_state = None::<String>;
+    let mut driver = match o.teleop.take() {
+        Some(feed) => Some(crate::teleop_run::TeleopDriver::new(
+            &o.robot,
+            &o.gait,
+            feed,
+            period.as_secs_f64(),
+            (Vector2::zeros(), 0.0),
+        )?),
+        None => None,
+    };
+    let mut ui = if driver.is_some() && o.teleop_ui {
+        Some(crate::teleop_run::TerminalUi::new()?)
+    } else {
+        None
+    };
+    let mut teleop_end = None::<String>;
+    let mut estop = false;
     let end = o.duration_s.map(|d| start + Duration::from_secs_f64(d));
     let mut periods: Vec<f64> = Vec::with_capacity(
         o.duration_s
@@ -266,7 +292,33 @@ pub fn run_serial(mut o: SerialOptions, stop: Arc<AtomicBool>) -> Result<SerialS
                 }
                 q
             }
-            None => gait.step(&cmd, dt)?.joints,
+            None => match &mut driver {
+                Some(d) => match d.step(start.elapsed().as_secs_f64())? {
+                    crate::teleop_run::Outcome::Joints(q) => {
+                        if let Some(ui) = &mut ui {
+                            let extra: Vec<String> = d.notice.iter().cloned().collect();
+                            ui.draw(&d.teleop, &extra);
+                        }
+                        q
+                    }
+                    crate::teleop_run::Outcome::EStop => {
+                        estop = true;
+                        teleop_end = Some(format!(
+                            "emergency stop at {:.2} s: sat down, servos freed",
+                            start.elapsed().as_secs_f64()
+                        ));
+                        break;
+                    }
+                    crate::teleop_run::Outcome::Quit => {
+                        teleop_end = Some(format!(
+                            "quit at {:.2} s: stood down",
+                            start.elapsed().as_secs_f64()
+                        ));
+                        break;
+                    }
+                },
+                None => gait.step(&cmd, dt)?.joints,
+            },
         };
         let sent = robot.command(&joints).and_then(|_| {
             if ticks % 2 == 1 {
@@ -314,12 +366,32 @@ pub fn run_serial(mut o: SerialOptions, stop: Arc<AtomicBool>) -> Result<SerialS
         ticks += 1;
     }
     stop.store(true, Ordering::Relaxed);
+    drop(ui);
     let frames_seen = vision_thread.map_or(0, |t| t.join().unwrap_or(0));
-    // Stand down: to the standing pose, then free the servos.
+    // Stand down: to the standing pose (sitting after an emergency stop), then free the
+    // servos.
     let _ = joints;
-    robot.move_slowly(&stand, Duration::from_secs(1))?;
-    std::thread::sleep(Duration::from_secs(1));
+    match (&driver, estop) {
+        (Some(d), true) => {
+            // Sit: the body lowers over the planted feet, one frame per period.
+            for q in d.sit_down((1.0 / period.as_secs_f64()).round() as usize) {
+                robot.command(&q)?;
+                std::thread::sleep(period);
+            }
+        }
+        _ => {
+            robot.move_slowly(&stand, Duration::from_secs(1))?;
+            std::thread::sleep(Duration::from_secs(1));
+        }
+    }
     robot.free_all()?;
+    if let Some(d) = &driver {
+        let mut t = teleop_end.unwrap_or_else(|| "ended".into());
+        if let (Some(at), Some(why)) = (d.halted_at_s, &d.halt_reason) {
+            t += &format!("; halted at {at:.2} s ({why})");
+        }
+        teleop_end = Some(t);
+    }
     let mut sorted = periods.clone();
     sorted.sort_by(f64::total_cmp);
     let pct = |q: f64| {
@@ -341,5 +413,6 @@ pub fn run_serial(mut o: SerialOptions, stop: Arc<AtomicBool>) -> Result<SerialS
         bytes_sent: robot.board().bytes_sent(),
         frames_seen,
         mission: mission_state,
+        teleop: teleop_end,
     })
 }

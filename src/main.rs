@@ -8,6 +8,9 @@ mod log;
 mod perception;
 mod replay;
 mod run;
+mod teleop;
+mod teleop_input;
+mod teleop_run;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -132,6 +135,20 @@ struct Cli {
     /// possible) and report the loop period jitter.
     #[arg(long)]
     realtime: bool,
+
+    /// Drive the robot by hand instead of running the mission (with --sim or --serial): the
+    /// keyboard in this terminal, and a gamepad when built with the `gamepad` feature. Walk
+    /// speed and direction, turn rate, body height, tilt and shift, gait pattern, stand/sit,
+    /// single-leg lift, emergency stop; `h` shows the keys.
+    #[arg(long, conflicts_with_all = ["walk", "frames", "camera"])]
+    teleop: bool,
+
+    /// Teleoperate from a script of timed input events instead of the terminal (implies
+    /// --teleop; runs as fast as possible in simulation). One event per line: `TIME key K`,
+    /// `TIME axis left_x|left_y|right_x|right_y VALUE`, `TIME button NAME down|up`,
+    /// `TIME connected|lost|silent keyboard|gamepad`.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["walk", "frames", "camera"])]
+    teleop_script: Option<PathBuf>,
 
     /// Write the run's summary as JSON.
     #[arg(long, value_name = "FILE")]
@@ -394,7 +411,79 @@ fn parse_goal(s: &str) -> hexapod_nav::Goal {
     }
 }
 
+/// The teleop input: the script, or the terminal (and gamepad).
+fn teleop_feed(cli: &Cli) -> Result<(teleop_input::Feed, Option<f64>)> {
+    match &cli.teleop_script {
+        Some(p) => {
+            let script = teleop_input::Script::load(p)?;
+            let end = script.end_s();
+            Ok((teleop_input::Feed::script(script), Some(end)))
+        }
+        None => Ok((
+            teleop_input::live(std::time::Duration::from_secs_f64(0.2 / cli.rate))?,
+            None,
+        )),
+    }
+}
+
+fn sim_teleop(cli: &Cli, robot: Robot) -> Result<()> {
+    let m = mission_inputs(cli)?;
+    if !(cli.rate.is_finite() && cli.rate > 0.0) {
+        anyhow::bail!("--rate: expected a control rate > 0 Hz, found {}", cli.rate);
+    }
+    let (feed, script_end) = teleop_feed(cli)?;
+    let duration = cli
+        .duration
+        .unwrap_or_else(|| script_end.map_or(3600.0, |e| e + 30.0));
+    if !(duration.is_finite() && duration > 0.0) {
+        anyhow::bail!("--duration: expected a time > 0 s, found {duration}");
+    }
+    let summary = teleop_run::simulate(teleop_run::TeleopSimOptions {
+        robot,
+        gait: m.gait,
+        // Terrain only from a course given explicitly: by default the robot stands on a flat
+        // floor.
+        terrain: if cli.course.is_some() {
+            m.course.terrain.clone()
+        } else {
+            Vec::new()
+        },
+        model: if cli.model == "rapier" {
+            hexapod_sim::ModelKind::Rapier
+        } else {
+            hexapod_sim::ModelKind::Thesis
+        },
+        dt_s: cli.dt,
+        friction: if cli.friction == "viscous" {
+            hexapod_sim::FrictionModel::Viscous
+        } else {
+            hexapod_sim::FrictionModel::StickSlip
+        },
+        control_hz: cli.rate,
+        duration_s: duration,
+        feed,
+        live: script_end.is_none() || cli.realtime,
+        log: match &cli.log {
+            Some(p) if p.as_os_str() == "none" => None,
+            Some(p) => Some(p.clone()),
+            None => Some(PathBuf::from("hexapod-teleop.mcap")),
+        },
+    })?;
+    if let Some(path) = &cli.summary {
+        let text = serde_json::to_string_pretty(&summary)?;
+        std::fs::write(path, text + "\n")
+            .with_context(|| format!("{}: cannot write the summary", path.display()))?;
+    }
+    // The terminal may be gone (that can be how the run ended).
+    use std::io::Write;
+    let _ = writeln!(std::io::stdout(), "{summary}");
+    Ok(())
+}
+
 fn sim(cli: &Cli, robot: Robot, robot_cfg: &RobotConfig) -> Result<()> {
+    if cli.teleop || cli.teleop_script.is_some() {
+        return sim_teleop(cli, robot);
+    }
     let m = mission_inputs(cli)?;
     let config = log::RunConfig {
         robot_toml: robot_cfg.to_toml(),
@@ -478,6 +567,12 @@ fn serial(cli: &Cli, robot: Robot, port: &str) -> Result<()> {
         }
         (None, None) => None,
     };
+    let (teleop, teleop_ui) = if cli.teleop || cli.teleop_script.is_some() {
+        let (feed, end) = teleop_feed(cli)?;
+        (Some(feed), end.is_none())
+    } else {
+        (None, false)
+    };
     let vision = source.map(|source| hardware::VisionSetup {
         source,
         course,
@@ -516,6 +611,8 @@ fn serial(cli: &Cli, robot: Robot, port: &str) -> Result<()> {
             reconnect_s: cli.reconnect,
             quiet: cli.quiet,
             vision,
+            teleop,
+            teleop_ui,
         },
         stop,
     )?;

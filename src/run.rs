@@ -128,6 +128,39 @@ impl std::fmt::Display for Summary {
     }
 }
 
+/// The dynamic model for a run: the body at `pose` (its feet on the floor: the rapier model's
+/// ball feet lift it by their radius), the joints at `q0`.
+pub fn build_model(
+    robot: &Robot,
+    kind: ModelKind,
+    dt_s: Option<f64>,
+    friction: hexapod_sim::FrictionModel,
+    terrain: &[hexapod_nav::course::TerrainConfig],
+    pose: BodyPose,
+    q0: hexapod_kinematics::JointAngles,
+) -> Result<AnyModel> {
+    Ok(match kind {
+        ModelKind::Thesis => {
+            let mut params = SimParams::default();
+            params.dt_s = dt_s.unwrap_or(params.dt_s);
+            params.contact.friction = friction;
+            AnyModel::Thesis(Box::new(
+                ThesisModel::new(robot.clone(), params, pose, q0).context("the simulator")?,
+            ))
+        }
+        ModelKind::Rapier => {
+            let mut params = RapierParams::default();
+            params.dt_s = dt_s.unwrap_or(params.dt_s);
+            let mut pose = pose;
+            pose.position.z += params.foot_radius_m;
+            AnyModel::Rapier(Box::new(
+                RapierModel::new(robot.clone(), params, terrain, pose, q0)
+                    .context("the rapier simulator")?,
+            ))
+        }
+    })
+}
+
 /// Run the mission in simulation.
 pub fn simulate(o: SimOptions) -> Result<Summary> {
     let course = Arc::new(o.course.clone());
@@ -156,26 +189,15 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         .robot
         .standing_angles()
         .context("the robot cannot stand on its normal foot positions")?;
-    let model = match o.model {
-        ModelKind::Thesis => {
-            let mut params = SimParams::default();
-            params.dt_s = o.dt_s.unwrap_or(params.dt_s);
-            params.contact.friction = o.friction;
-            AnyModel::Thesis(Box::new(
-                ThesisModel::new(o.robot.clone(), params, pose, q0).context("the simulator")?,
-            ))
-        }
-        ModelKind::Rapier => {
-            let mut params = RapierParams::default();
-            params.dt_s = o.dt_s.unwrap_or(params.dt_s);
-            let mut pose = pose;
-            pose.position.z += params.foot_radius_m;
-            AnyModel::Rapier(Box::new(
-                RapierModel::new(o.robot.clone(), params, &o.course.terrain, pose, q0)
-                    .context("the rapier simulator")?,
-            ))
-        }
-    };
+    let model = build_model(
+        &o.robot,
+        o.model,
+        o.dt_s,
+        o.friction,
+        &o.course.terrain,
+        pose,
+        q0,
+    )?;
     let renderer = Renderer::new(cam, RenderOptions::realistic());
     let mut robot = SimulatedRobot::new(model, o.course.clone(), renderer);
     let period = 1.0 / o.control_hz;

@@ -611,3 +611,208 @@ fn realtime_sim_reports_the_loop_period() {
     assert!(v["deadline_misses"].as_u64().is_some());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+const SQUARE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/config/teleop_square.txt");
+
+/// Run a teleop script in simulation; the summary as JSON.
+fn teleop_sim(name: &str, script: &str) -> serde_json::Value {
+    let dir = scratch(name);
+    let path = dir.join("script.txt");
+    std::fs::write(&path, script).unwrap();
+    let summary = dir.join("summary.json");
+    // The thesis model's implicit integrator is stable to 2 ms: four times fewer steps.
+    let out = hexapodd(&[
+        "--sim",
+        "--dt",
+        "0.002",
+        "--teleop-script",
+        path.to_str().unwrap(),
+        "--log",
+        dir.join("teleop.mcap").to_str().unwrap(),
+        "--summary",
+        summary.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_str(&std::fs::read_to_string(summary).unwrap()).unwrap()
+}
+
+#[test]
+fn teleop_keys_walk_a_square_and_the_robot_returns_to_its_start() {
+    let s = teleop_sim("teleop-square", &std::fs::read_to_string(SQUARE).unwrap());
+    let f = |k: &str| s[k].as_f64().unwrap();
+    assert!(s["outcome"].as_str().unwrap().starts_with("quit"), "{s}");
+    // It went somewhere: the square's sides are 8 s at 0.06 m/s.
+    assert!(f("farthest_from_start_m") > 0.5, "{s}");
+    assert!(f("distance_from_start_m") < 0.1, "{s}");
+    // Dead reckoning of the gait commands returns too, and agrees with the simulator.
+    let dr = &s["dead_reckoned_end"];
+    assert!(
+        dr[0].as_f64().unwrap().hypot(dr[1].as_f64().unwrap()) < 0.1,
+        "{s}"
+    );
+    assert!(f("dead_reckoning_error_m") < 0.1, "{s}");
+    assert!(f("zmp_margin_min_m") > 0.0, "{s}");
+    assert!(s["halted_at_s"].is_null());
+}
+
+#[test]
+fn losing_the_terminal_stops_the_robot_within_two_control_periods() {
+    for (event, why) in [("lost", "keyboard lost"), ("silent", "keyboard silent")] {
+        let s = teleop_sim(
+            &format!("teleop-{event}"),
+            &format!("0.5 key w\n0.5 key w\n0.5 key w\n5.0 {event} keyboard\n"),
+        );
+        let halted = s["halted_at_s"].as_f64().unwrap_or(f64::NAN);
+        assert!(
+            (5.0..=5.0 + 2.0 * 0.02 + 1e-9).contains(&halted),
+            "{event}: {s}"
+        );
+        assert!(s["halt_reason"].as_str().unwrap().contains(why), "{s}");
+        // From then on the joint targets do not change, and the body comes to rest.
+        assert_eq!(s["joint_change_after_halt_rad"].as_f64(), Some(0.0), "{s}");
+        assert!(s["drift_after_halt_m"].as_f64().unwrap() < 0.005, "{s}");
+        assert!(s["farthest_from_start_m"].as_f64().unwrap() > 0.2, "{s}");
+    }
+}
+
+#[test]
+fn a_teleop_emergency_stop_sits_the_robot_down() {
+    let s = teleop_sim("teleop-estop", "0.5 key w\n0.5 key w\n3.0 key x\n");
+    assert_eq!(s["emergency_stop"].as_bool(), Some(true), "{s}");
+    assert!(s["outcome"].as_str().unwrap().contains("emergency"), "{s}");
+    // Lowered from the 0.15 m standing height.
+    assert!(s["end_height_m"].as_f64().unwrap() < 0.1, "{s}");
+}
+
+#[test]
+fn teleop_input_errors_are_one_line() {
+    let dir = scratch("teleop-bad");
+    let bad = dir.join("bad.txt");
+    std::fs::write(&bad, "0.5 key w\n0.2 key s\n").unwrap();
+    let out = hexapodd(&["--sim", "--teleop-script", bad.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains("bad.txt:2: time 0.2 s is before"), "{err}");
+    // Live teleop needs a terminal.
+    let out = Command::new(env!("CARGO_BIN_EXE_hexapodd"))
+        .args(["--sim", "--teleop"])
+        .stdin(std::process::Stdio::null())
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("not a terminal"), "{err}");
+}
+
+#[test]
+fn serial_teleop_drives_the_board_and_an_emergency_stop_frees_the_servos() {
+    let emu = hexapod_driver::emulator::spawn().unwrap();
+    let dir = scratch("teleop-serial");
+    let script = dir.join("script.txt");
+    std::fs::write(&script, "0.2 key w\n0.2 key w\n1.5 key r\n2.5 key x\n").unwrap();
+    let out = hexapodd(&[
+        "--serial",
+        &emu.path,
+        "--teleop-script",
+        script.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("teleop: emergency stop at 2.5"), "{stdout}");
+    let b = emu.board.lock().unwrap();
+    assert!(b.malformed.is_empty(), "{:?}", b.malformed);
+    // It walked (the servos moved every frame), then every servo was freed.
+    assert!(b.frames.iter().filter(|(m, _)| !m.is_empty()).count() > 60);
+    let mut freed = b.freed.clone();
+    freed.sort_unstable();
+    freed.dedup();
+    assert_eq!(freed.len(), 18, "{freed:?}");
+}
+
+#[test]
+fn live_teleop_reads_keys_from_a_terminal_and_stops_when_it_hangs_up() {
+    use std::io::{Read, Write};
+    let pty = nix::pty::openpty(None, None).unwrap();
+    // The child must not inherit the master: closing ours is the hang-up.
+    use nix::fcntl::{FcntlArg, FdFlag, fcntl};
+    fcntl(&pty.master, FcntlArg::F_SETFD(FdFlag::FD_CLOEXEC)).unwrap();
+    let dir = scratch("teleop-live");
+    let summary = dir.join("summary.json");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_hexapodd"))
+        .args([
+            "--sim",
+            "--dt",
+            "0.002",
+            "--teleop",
+            "--log",
+            "none",
+            "--summary",
+        ])
+        .arg(&summary)
+        .stdin(std::process::Stdio::from(pty.slave))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdout = child.stdout.take().unwrap();
+    let screen = std::thread::spawn(move || {
+        let mut s = Vec::new();
+        let _ = stdout.read_to_end(&mut s);
+        String::from_utf8_lossy(&s).into_owned()
+    });
+    let mut master = std::fs::File::from(pty.master);
+    std::thread::sleep(std::time::Duration::from_millis(1000));
+    master.write_all(b"www").unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(3000));
+    // The terminal goes away.
+    drop(master);
+    let t0 = std::time::Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if t0.elapsed().as_secs() > 30 {
+            let _ = child.kill();
+            panic!("still running 30 s after the terminal hung up");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    let screen = screen.join().unwrap();
+    let mut err = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    assert!(status.success(), "{err}");
+    // The display showed the keys and the speed they set.
+    assert!(screen.contains("emergency stop"), "no help overlay");
+    assert!(screen.contains("v (+0.06, +0.00) m/s"), "{screen}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    assert!(s["farthest_from_start_m"].as_f64().unwrap() > 0.05, "{s}");
+    // Noticed by the watchdog: the keyboard thread goes silent.
+    assert!(
+        s["halt_reason"].as_str().unwrap().contains("keyboard"),
+        "{s}"
+    );
+    assert!(s["halted_at_s"].as_f64().unwrap() < 5.0, "{s}");
+    assert_eq!(s["joint_change_after_halt_rad"].as_f64(), Some(0.0), "{s}");
+    // Halted, then stood down after the grace time with no input source left.
+    assert!(s["outcome"].as_str().unwrap().starts_with("quit"), "{s}");
+    let halted = s["halted_at_s"].as_f64().unwrap();
+    let ended = s["sim_time_s"].as_f64().unwrap();
+    assert!(ended - halted >= 5.0 && ended - halted < 10.0, "{s}");
+}

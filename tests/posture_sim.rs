@@ -52,7 +52,10 @@ fn a_lifted_leg_keeps_the_zmp_inside_the_other_five_feet_on_the_thesis_model() {
         .unwrap();
         let (margin, airborne, top) = lift(&mut m, leg, 3.0);
         assert!(margin > 0.0, "{leg}: ZMP margin fell to {margin} m");
-        assert!(airborne > 2.0, "{leg}: foot off the ground {airborne} s only");
+        assert!(
+            airborne > 2.0,
+            "{leg}: foot off the ground {airborne} s only"
+        );
         assert!(top > 0.04, "{leg}: foot rose {top} m only");
         let s = m.state();
         assert!(s.in_contact.iter().all(|c| *c), "{leg}: {:?}", s.in_contact);
@@ -111,8 +114,8 @@ fn a_body_tilt_on_the_thesis_model_tilts_the_body_and_leaves_the_feet_put() {
         "rose {} m",
         s.pose.position.z - z0
     );
-    for k in 0..6 {
-        let slip = (s.foot_positions[k].xy() - feet0[k].xy()).norm();
+    for (k, (now, before)) in s.foot_positions.iter().zip(&feet0).enumerate() {
+        let slip = (now.xy() - before.xy()).norm();
         assert!(slip < 0.01, "foot {k} slid {slip} m");
     }
 }
