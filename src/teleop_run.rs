@@ -264,7 +264,8 @@ pub struct TeleopSummary {
     pub inputs: u64,
     pub posture_limited: u64,
     /// The first halt (a lost input source): when, why, the largest change of any joint target
-    /// after it (rad), and how far the body moved from 0.5 s after the halt to the end (m).
+    /// while halted (rad), and how far the body moved from 0.5 s after the halt to the halt's
+    /// end (m).
     pub halted_at_s: Option<f64>,
     pub halt_reason: Option<String>,
     pub joint_change_after_halt_rad: f64,
@@ -334,6 +335,9 @@ pub fn simulate(o: TeleopSimOptions) -> Result<TeleopSummary> {
     let mut estop = false;
     let mut held: Option<JointAngles> = None;
     let (mut joint_change, mut settled_at) = (0.0f64, None::<Vector2<f64>>);
+    // Where the body was on the last tick of the halt.
+    let mut held_xy = None::<Vector2<f64>>;
+    let mut halt_over = false;
     let ticks = (o.duration_s / period).ceil() as u64;
     let mut tick = 0u64;
     while tick < ticks {
@@ -370,7 +374,10 @@ pub fn simulate(o: TeleopSimOptions) -> Result<TeleopSummary> {
                 break;
             }
         };
-        if let Some(t) = driver.halted_at_s {
+        // The first halt, while it lasts.
+        let first_halt = driver.teleop.halted().is_some() && !halt_over;
+        halt_over |= held.is_some() && !first_halt;
+        if let (Some(t), true) = (driver.halted_at_s, first_halt) {
             let h = *held.get_or_insert(joints);
             for (a, b) in joints.iter().flatten().zip(h.iter().flatten()) {
                 joint_change = joint_change.max((a - b).abs());
@@ -380,6 +387,9 @@ pub fn simulate(o: TeleopSimOptions) -> Result<TeleopSummary> {
             }
         }
         let s = model.run_for(&joints, period).context("simulator")?;
+        if first_halt && settled_at.is_some() {
+            held_xy = Some(s.pose.position.xy());
+        }
         if !s.pose.position.iter().all(|v| v.is_finite()) {
             anyhow::bail!("the simulation diverged at t = {:.3} s", s.time_s);
         }
@@ -464,7 +474,10 @@ pub fn simulate(o: TeleopSimOptions) -> Result<TeleopSummary> {
         halted_at_s: driver.halted_at_s,
         halt_reason: driver.halt_reason.clone(),
         joint_change_after_halt_rad: joint_change,
-        drift_after_halt_m: settled_at.map_or(0.0, |p| (end_xy - p).norm()),
+        drift_after_halt_m: match (settled_at, held_xy) {
+            (Some(a), Some(b)) => (b - a).norm(),
+            _ => 0.0,
+        },
         emergency_stop: estop,
         log_path,
     })

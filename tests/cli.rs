@@ -662,11 +662,25 @@ fn teleop_keys_walk_a_square_and_the_robot_returns_to_its_start() {
 
 #[test]
 fn losing_the_terminal_stops_the_robot_within_two_control_periods() {
-    for (event, why) in [("lost", "keyboard lost"), ("silent", "keyboard silent")] {
-        let s = teleop_sim(
-            &format!("teleop-{event}"),
-            &format!("0.5 key w\n0.5 key w\n0.5 key w\n5.0 {event} keyboard\n"),
-        );
+    for (name, script, why) in [
+        (
+            "lost",
+            "0.5 key w\n0.5 key w\n0.5 key w\n5.0 lost keyboard\n",
+            "keyboard lost",
+        ),
+        (
+            "silent",
+            "0.5 key w\n0.5 key w\n0.5 key w\n5.0 silent keyboard\n",
+            "keyboard silent",
+        ),
+        (
+            "unplugged",
+            "0.5 axis left_y 0.5\n5.0 lost gamepad\n",
+            "gamepad lost",
+        ),
+    ] {
+        let s = teleop_sim(&format!("teleop-{name}"), script);
+        let event = name;
         let halted = s["halted_at_s"].as_f64().unwrap_or(f64::NAN);
         assert!(
             (5.0..=5.0 + 2.0 * 0.02 + 1e-9).contains(&halted),

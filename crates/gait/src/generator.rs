@@ -687,13 +687,17 @@ impl Generator {
             feet: &o.feet,
             support: None,
         };
-        if solve(robot, &free, &next_body, &self.posture).is_ok() {
-            o.body = next_body;
-        } else if solve(robot, &free, &o.body, &self.posture).is_err() {
-            o.body = scale_to_feasible(robot, &free, &BodyOffset::ZERO, &o.body, &self.posture)
-                .map_or(BodyOffset::ZERO, |(b, _, _)| b);
+        // (An unchanged offset needs no check: a foot it cannot reach is held below.)
+        if next_body != o.body {
+            if solve(robot, &free, &next_body, &self.posture).is_ok() {
+                o.body = next_body;
+            } else if solve(robot, &free, &o.body, &self.posture).is_err() {
+                o.body = scale_to_feasible(robot, &free, &BodyOffset::ZERO, &o.body, &self.posture)
+                    .map_or(BodyOffset::ZERO, |(b, _, _)| b);
+            }
         }
         let body = o.body;
+        let to_body = body.rotation().inverse();
         let beta = self.pattern.duty;
         let next = (self.phase + dt / self.period).rem_euclid(1.0);
         // The body's commanded motion this tick: v and θ per stance phase.
@@ -755,7 +759,7 @@ impl Generator {
             let max_dq = self.max_joint_speed * dt;
             let mut solved = None;
             for _ in 0..8 {
-                match model.ik_body(&body.to_body(&(foot + step))) {
+                match model.ik_body(&(to_body * (foot + step - body.translation))) {
                     Ok(q) => {
                         let worst = (0..3).map(|j| (q[j] - q0[j]).abs()).fold(0.0, f64::max);
                         if worst <= max_dq * (1.0 + 1e-9) {

@@ -276,14 +276,19 @@ fn a_pattern_switch_waits_until_the_robot_stands() {
 
 #[test]
 fn bad_posture_settings_name_the_key() {
-    let text = hexapod_gait::DEFAULT_GAIT_TOML.to_owned() + "\n[posture]\nmax_speed_m_s = -1.0\n";
+    let text =
+        hexapod_gait::DEFAULT_GAIT_TOML.replace("max_speed_m_s = 0.05", "max_speed_m_s = -1.0");
     let e = GaitConfig::parse(&text, "gait.toml")
         .unwrap_err()
         .to_string();
     assert!(e.contains("posture.max_speed_m_s"), "{e}");
-    let text = hexapod_gait::DEFAULT_GAIT_TOML.to_owned() + "\n[posture]\nlift_hieght_m = 0.05\n";
+    let text = hexapod_gait::DEFAULT_GAIT_TOML.replace("lift_height_m", "lift_hieght_m");
     let e = GaitConfig::parse(&text, "gait.toml")
         .unwrap_err()
         .to_string();
     assert!(e.contains("lift_hieght_m"), "{e}");
+    // The section is optional: without it, the defaults.
+    let start = hexapod_gait::DEFAULT_GAIT_TOML.find("[posture]").unwrap();
+    let cfg = GaitConfig::parse(&hexapod_gait::DEFAULT_GAIT_TOML[..start], "gait.toml").unwrap();
+    assert_eq!(cfg.posture, GaitConfig::default_gait().posture);
 }
