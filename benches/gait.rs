@@ -1,5 +1,7 @@
 //! Gait timing: one generator tick for six legs (constraint resolution, extreme positions, foot
-//! targets, the joint-speed limiter's inverse kinematics), and the constraint resolution alone.
+//! targets, the joint-speed limiter's inverse kinematics), the constraint resolution alone, and
+//! one evaluation of the trajectory optimizer's cost (a 4 s tripod walk on the thesis model at
+//! 2 ms, as `hexapodd optimize-gait` runs it).
 
 use std::hint::black_box;
 
@@ -41,5 +43,41 @@ fn gait(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, gait);
+/// One cost evaluation: settle 0.5 s, walk 4 s at 0.05 m per step, measure the seed's terms.
+fn cost_evaluation(c: &mut Criterion) {
+    use hexapod_sim::performance::{GaitTick, measure_walk};
+    use hexapod_sim::{Dynamics, SimParams, ThesisModel};
+    let robot = Robot::seed();
+    let cfg = GaitConfig::default_gait();
+    let mut group = c.benchmark_group("gait");
+    group.sample_size(20);
+    group.bench_function("cost_evaluation_4s_walk", |b| {
+        b.iter(|| {
+            let mut generator = Generator::new(&robot, &cfg).expect("gait");
+            let q0 = generator.output().joints;
+            let params = SimParams {
+                dt_s: 0.002,
+                ..SimParams::default()
+            };
+            let mut model =
+                ThesisModel::new(robot.clone(), params, robot.standing_pose(), q0).expect("sim");
+            model.run_for(&q0, 0.5).expect("settle");
+            let cmd = GaitCommand::forward(0.05);
+            black_box(
+                measure_walk(&mut model, 0.02, 200, || {
+                    let g = generator.step(&cmd, 0.02).map_err(|e| e.to_string())?;
+                    Ok(GaitTick {
+                        joints: g.joints,
+                        swinging: g.swinging,
+                        moved: g.body_moved,
+                    })
+                })
+                .expect("walk"),
+            )
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, gait, cost_evaluation);
 criterion_main!(benches);

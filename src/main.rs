@@ -5,6 +5,7 @@ mod calibrate;
 mod controller;
 mod hardware;
 mod log;
+mod optimize_gait;
 mod perception;
 mod replay;
 mod run;
@@ -185,6 +186,25 @@ enum Command {
         /// Where to save the calibration (TOML).
         #[arg(long, default_value = "servos.toml")]
         out: PathBuf,
+    },
+    /// Optimize the swing profile (seed §19): Nelder–Mead over its knots, minimizing the seed's
+    /// performance function on a simulated tripod walk, normalized by the square-wave
+    /// reference; prints each term before and after and writes the gait settings with the
+    /// optimized profile (use them with `--gait FILE`). `--gait` sets the gait it starts from,
+    /// `--dt` the simulator step (default 2 ms), `--summary` writes the report as JSON.
+    OptimizeGait {
+        /// Where to write the gait settings with the optimized profile (TOML).
+        #[arg(long, default_value = "gait-optimized.toml")]
+        out: PathBuf,
+        /// Stop after this many cost evaluations.
+        #[arg(long, default_value_t = 400)]
+        max_evals: usize,
+        /// Length of each simulated walk, s.
+        #[arg(long, default_value_t = 4.0)]
+        walk_s: f64,
+        /// Stride of the walk, m per step.
+        #[arg(long, default_value_t = 0.05)]
+        stride: f64,
     },
     /// Detect the line in image files (PNG, JPEG, PPM): per frame the goal points (px of the
     /// input image) and where they lie on the floor by the seed's calibration (m, body frame),
@@ -670,6 +690,48 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Calibrate { .. } => {
             anyhow::bail!("calibrate needs the board's port: hexapodd --serial PORT calibrate")
+        }
+        Command::OptimizeGait {
+            out,
+            max_evals,
+            walk_s,
+            stride,
+        } => {
+            let gait = match &cli.gait {
+                Some(p) => hexapod_gait::GaitConfig::parse(&read(p)?, &p.display().to_string())?,
+                None => hexapod_gait::GaitConfig::default_gait(),
+            };
+            let walk = optimize_gait::WalkSpec {
+                step_m: stride,
+                walk_s,
+                dt_s: cli.dt.unwrap_or(0.002),
+                control_hz: cli.rate,
+                ..optimize_gait::WalkSpec::default()
+            };
+            for (name, v) in [
+                ("--walk-s", walk_s),
+                ("--stride", stride),
+                ("--dt", walk.dt_s),
+            ] {
+                if !(v.is_finite() && v > 0.0) {
+                    anyhow::bail!("{name}: expected a value > 0, found {v}");
+                }
+            }
+            let o = optimize_gait::OptimizeOptions {
+                robot: &robot,
+                gait: &gait,
+                walk,
+                max_evals,
+                progress: !cli.quiet,
+            };
+            let r = optimize_gait::run(&o, &out)?;
+            println!("{r}");
+            println!("wrote {}", out.display());
+            if let Some(path) = &cli.summary {
+                std::fs::write(path, serde_json::to_string_pretty(&r)? + "\n")
+                    .with_context(|| format!("{}: cannot write the summary", path.display()))?;
+            }
+            Ok(())
         }
         Command::Vision {
             files,

@@ -39,12 +39,39 @@ pub struct Minimum {
 impl NelderMead {
     /// Minimize `f` from `x0`. A non-finite cost counts as +∞ (the point is rejected).
     pub fn minimize(&self, mut f: impl FnMut(&[f64]) -> f64, x0: &[f64]) -> Minimum {
+        self.minimize_batch(
+            |xs: &[Vec<f64>], out: &mut Vec<f64>| out.extend(xs.iter().map(|x| f(x))),
+            x0,
+            1,
+        )
+    }
+
+    /// Minimize with a cost that evaluates several points at once (in parallel, say): the
+    /// initial simplex and a shrink are one batch each, and each iteration evaluates
+    /// `speculate` of its candidate points together — 1: the reflection, then what it calls
+    /// for (the sequential method); 2: reflection and expansion; 4: those and both
+    /// contractions. The steps taken are the sequential method's whatever `speculate` is, so
+    /// the result is the same; only the number of evaluations (and the wall time) differ.
+    /// `f` appends one cost per point to `out`; a non-finite cost counts as +∞.
+    pub fn minimize_batch(
+        &self,
+        mut f: impl FnMut(&[Vec<f64>], &mut Vec<f64>),
+        x0: &[f64],
+        speculate: usize,
+    ) -> Minimum {
         let n = x0.len();
         let mut evals = 0;
-        let mut cost = |x: &[f64], evals: &mut usize| {
-            *evals += 1;
-            let v = f(x);
-            if v.is_finite() { v } else { f64::INFINITY }
+        let mut out = Vec::with_capacity(n + 1);
+        let mut batch = |xs: &[Vec<f64>], evals: &mut usize, out: &mut Vec<f64>| {
+            out.clear();
+            f(xs, out);
+            out.resize(xs.len(), f64::INFINITY);
+            for v in out.iter_mut() {
+                if !v.is_finite() {
+                    *v = f64::INFINITY;
+                }
+            }
+            *evals += xs.len();
         };
         let mut simplex: Vec<Vec<f64>> = (0..=n)
             .map(|i| {
@@ -55,9 +82,11 @@ impl NelderMead {
                 x
             })
             .collect();
-        let mut fs: Vec<f64> = simplex.iter().map(|x| cost(x, &mut evals)).collect();
-        let (mut centroid, mut xr, mut xe, mut xc) =
-            (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        batch(&simplex, &mut evals, &mut out);
+        let mut fs = out.clone();
+        let mut centroid = vec![0.0; n];
+        // Reflection, expansion, outside and inside contraction.
+        let mut cand = vec![vec![0.0; n]; 4];
         let mut iterations = 0;
         while evals < self.max_evals {
             // Order best to worst.
@@ -79,43 +108,52 @@ impl NelderMead {
             for (k, c) in centroid.iter_mut().enumerate() {
                 *c = simplex[..n].iter().map(|x| x[k]).sum::<f64>() / n as f64;
             }
-            let along = |t: f64, out: &mut Vec<f64>, worst: &[f64], centroid: &[f64]| {
+            for (x, t) in cand.iter_mut().zip([-1.0, -2.0, -0.5, 0.5]) {
                 for k in 0..n {
-                    out[k] = centroid[k] + t * (worst[k] - centroid[k]);
+                    x[k] = centroid[k] + t * (simplex[n][k] - centroid[k]);
+                }
+            }
+            let mut known = [None; 4];
+            let first = speculate.clamp(1, 4);
+            batch(&cand[..first], &mut evals, &mut out);
+            for (k, v) in out.iter().enumerate() {
+                known[k] = Some(*v);
+            }
+            let mut value = |i: usize, evals: &mut usize| match known[i] {
+                Some(v) => v,
+                None => {
+                    batch(&cand[i..=i], evals, &mut out);
+                    known[i] = Some(out[0]);
+                    out[0]
                 }
             };
-            along(-1.0, &mut xr, &simplex[n], &centroid);
-            let fr = cost(&xr, &mut evals);
-            if fr < fs[0] {
-                along(-2.0, &mut xe, &simplex[n], &centroid);
-                let fe = cost(&xe, &mut evals);
-                if fe < fr {
-                    simplex[n].clone_from(&xe);
-                    fs[n] = fe;
-                } else {
-                    simplex[n].clone_from(&xr);
-                    fs[n] = fr;
-                }
+            let fr = value(0, &mut evals);
+            let accept = if fr < fs[0] {
+                let fe = value(1, &mut evals);
+                Some(if fe < fr { (1, fe) } else { (0, fr) })
             } else if fr < fs[n - 1] {
-                simplex[n].clone_from(&xr);
-                fs[n] = fr;
+                Some((0, fr))
             } else {
                 // Contract: outside if the reflection improved on the worst, else inside.
-                let t = if fr < fs[n] { -0.5 } else { 0.5 };
-                along(t, &mut xc, &simplex[n], &centroid);
-                let fc = cost(&xc, &mut evals);
-                if fc < fs[n].min(fr) {
-                    simplex[n].clone_from(&xc);
-                    fs[n] = fc;
-                } else {
+                let i = if fr < fs[n] { 2 } else { 3 };
+                let fc = value(i, &mut evals);
+                (fc < fs[n].min(fr)).then_some((i, fc))
+            };
+            match accept {
+                Some((i, fx)) => {
+                    simplex[n].clone_from(&cand[i]);
+                    fs[n] = fx;
+                }
+                None => {
                     // Shrink towards the best.
                     let (best, rest) = simplex.split_at_mut(1);
-                    for (x, fx) in rest.iter_mut().zip(&mut fs[1..]) {
+                    for x in rest.iter_mut() {
                         for (xk, bk) in x.iter_mut().zip(&best[0]) {
                             *xk = bk + 0.5 * (*xk - bk);
                         }
-                        *fx = cost(x, &mut evals);
                     }
+                    batch(&simplex[1..], &mut evals, &mut out);
+                    fs[1..].copy_from_slice(&out);
                 }
             }
         }

@@ -406,6 +406,43 @@ fn nelder_mead_finds_known_minima() {
 }
 
 #[test]
+fn batched_nelder_mead_takes_the_sequential_steps() {
+    let rosen = |x: &[f64]| (1.0 - x[0]).powi(2) + 100.0 * (x[1] - x[0] * x[0]).powi(2);
+    let nm = NelderMead {
+        initial_step: 0.1,
+        max_evals: 5000,
+        ..NelderMead::default()
+    };
+    let seq = nm.minimize(rosen, &[-1.2, 1.0]);
+    for speculate in [1, 2, 4] {
+        let mut batches = 0;
+        let m = nm.minimize_batch(
+            |xs: &[Vec<f64>], out: &mut Vec<f64>| {
+                batches += 1;
+                out.extend(xs.iter().map(|x| rosen(x)));
+            },
+            &[-1.2, 1.0],
+            speculate,
+        );
+        // The same path: the same minimum to the bit, in as many iterations.
+        assert_eq!(
+            (m.x.clone(), m.f, m.iterations),
+            (seq.x.clone(), seq.f, seq.iterations)
+        );
+        assert!((m.x[0] - 1.0).abs() < 1e-4 && (m.x[1] - 1.0).abs() < 1e-4);
+        if speculate == 1 {
+            assert_eq!(m.evals, seq.evals);
+        } else {
+            // More points evaluated, in fewer rounds.
+            assert!(
+                m.evals > seq.evals && batches < seq.evals,
+                "{m:?} in {batches} batches"
+            );
+        }
+    }
+}
+
+#[test]
 fn constraints_default_matches_the_seed() {
     let c = Constraints::default();
     assert_eq!((c.reach_min, c.reach_max, c.domain_x), (0.01, 0.17, 0.095));

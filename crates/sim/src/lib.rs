@@ -28,6 +28,7 @@
 pub mod camera;
 pub mod contact;
 pub mod model;
+pub mod performance;
 pub mod rapier;
 pub mod render;
 pub mod robot;
