@@ -116,6 +116,8 @@ pub struct LegGeometry {
     domain: [(f64, f64); 6],
     height: f64,
     c: Constraints,
+    /// What the normal positions themselves break (checked once: every resolution needs it).
+    standing: Option<Reason>,
 }
 
 /// Feasibility slack: a boundary point counts as inside (m, or rad for angles).
@@ -141,14 +143,17 @@ impl LegGeometry {
             LegId::L1 | LegId::R1 => (c.domain_x, f64::INFINITY),
             LegId::L3 | LegId::R3 => (f64::NEG_INFINITY, -c.domain_x),
         });
-        Self {
+        let mut g = Self {
             robot: robot.clone(),
             normal,
             coxa,
             domain,
             height,
             c,
-        }
+            standing: None,
+        };
+        g.standing = g.violation(&GaitCommand::STOP);
+        g
     }
 
     pub fn normal(&self) -> &[Vector2<f64>; 6] {
@@ -223,7 +228,7 @@ impl LegGeometry {
             want.step_length = self.c.step_length_max;
             limits.step_length = Some(Reason::Maximum);
         }
-        if let Some(reason) = self.violation(&GaitCommand::STOP) {
+        if let Some(reason) = self.standing {
             let leg = match reason {
                 Reason::Reach { leg, .. } | Reason::Domain { leg, .. } => leg,
                 Reason::JointLimit { leg, .. } => leg,
