@@ -205,7 +205,7 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
     let mut detector = Detector::new(DetectorConfig::default())?;
     let mut frame = ImageFrame::default();
     let mut logger = match &o.log {
-        Some(p) => Some(Logger::start(p, 4096, true)?),
+        Some(p) => Some(Logger::start(p, 4096, true, &o.robot)?),
         None => None,
     };
     if let Some(l) = &mut logger {
@@ -336,6 +336,7 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
                 zmp_margin_m: s.stability_margin,
                 in_contact: s.in_contact,
                 tape_distance_m: if tape_d.is_finite() { tape_d } else { -1.0 },
+                joints: s.joint_angles,
             }));
             let (state, goal, edge, command) = match &out.status {
                 MissionStatus::Running {

@@ -319,7 +319,7 @@ pub fn simulate(o: TeleopSimOptions) -> Result<TeleopSummary> {
         crate::run::build_model(&o.robot, o.model, o.dt_s, o.friction, &o.terrain, pose, q0)?;
     let mut driver = TeleopDriver::new(&o.robot, &o.gait, o.feed, period, (Vector2::zeros(), 0.0))?;
     let mut logger = match &o.log {
-        Some(p) => Some(Logger::start(p, 4096, !o.live)?),
+        Some(p) => Some(Logger::start(p, 4096, !o.live, &o.robot)?),
         None => None,
     };
     let mut ui = if o.live {
@@ -405,6 +405,7 @@ pub fn simulate(o: TeleopSimOptions) -> Result<TeleopSummary> {
                 zmp_margin_m: s.stability_margin,
                 in_contact: s.in_contact,
                 tape_distance_m: -1.0,
+                joints: s.joint_angles,
             }));
             let lim = &driver.gait.output().limits;
             let c = |c: &hexapod_kinematics::GaitCommand| mcap_log::Command {

@@ -313,6 +313,91 @@ fn sim_logs_are_byte_identical_across_runs() {
 }
 
 #[test]
+fn the_log_carries_every_leg_frame_under_the_urdf_link_names() {
+    use hexapod_kinematics::nalgebra::{Point3, Quaternion, Translation3, UnitQuaternion};
+    type Iso = hexapod_kinematics::nalgebra::Isometry3<f64>;
+    let dir = scratch("hexapodd-tf");
+    let log = dir.join("run.mcap");
+    let out = hexapodd(&[
+        "--sim",
+        "--course",
+        TEST_COURSE,
+        "--goals",
+        "1",
+        "--duration",
+        "4",
+        "--dt",
+        "0.002",
+        "--quiet",
+        "--log",
+        log.to_str().unwrap(),
+    ]);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("log:"));
+    let urdf = String::from_utf8(hexapodd(&["urdf"]).stdout).unwrap();
+    let bytes = std::fs::read(&log).unwrap();
+    let iso = |t: &serde_json::Value| {
+        let (p, r) = (&t["translation"], &t["rotation"]);
+        let f = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap();
+        Iso::from_parts(
+            Translation3::new(f(p, "x"), f(p, "y"), f(p, "z")),
+            UnitQuaternion::from_quaternion(Quaternion::new(
+                f(r, "w"),
+                f(r, "x"),
+                f(r, "y"),
+                f(r, "z"),
+            )),
+        )
+    };
+    let (mut body, mut checked) = (None, 0);
+    let robot = hexapod_kinematics::Robot::seed();
+    let foot = robot.legs()[0].foot_in_tibia();
+    let mut contact = [false; 6];
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let doc: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        match m.channel.topic.as_str() {
+            "/tf" => body = Some(iso(&doc)),
+            "/sim/truth" => {
+                for (k, c) in doc["in_contact"].as_array().unwrap().iter().enumerate() {
+                    contact[k] = c.as_bool().unwrap();
+                }
+            }
+            "/tf/legs" => {
+                let tfs = doc["transforms"].as_array().unwrap();
+                assert_eq!(tfs.len(), 18);
+                let mut frames = std::collections::HashMap::new();
+                frames.insert("body".to_owned(), body.expect("/tf first"));
+                for t in tfs {
+                    let (parent, child) = (
+                        t["parent_frame_id"].as_str().unwrap(),
+                        t["child_frame_id"].as_str().unwrap().to_owned(),
+                    );
+                    assert!(
+                        urdf.contains(&format!(r#"<link name="{child}">"#)),
+                        "{child}"
+                    );
+                    let world = frames[parent] * iso(t);
+                    frames.insert(child, world);
+                }
+                // The chain puts the feet that touch the ground on the floor (the thesis
+                // model's contact sinks them by millimetres at most).
+                for (k, leg) in ["L1", "L2", "L3", "R1", "R2", "R3"].iter().enumerate() {
+                    let p = frames[&format!("{leg}_tibia")] * Point3::from(foot);
+                    if contact[k] {
+                        assert!(p.z.abs() < 0.005, "{leg} foot at z = {} m", p.z);
+                        checked += 1;
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    // 4 s at 50 Hz, three feet or more down on every tick.
+    assert!(checked >= 600, "{checked} feet checked");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn serial_walks_the_robot_against_the_ssc32_emulator() {
     let emu = hexapod_driver::emulator::spawn().unwrap();
     let out = hexapodd(&[
