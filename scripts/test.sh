@@ -12,6 +12,8 @@ fi
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --locked -- -D warnings
 cargo test --workspace --locked
+# The soak: an hour of simulated walking round a loop of tape (about 30 s).
+cargo test --locked --test cli -- --ignored soak_
 
 # The MCAP log of a simulated mission reads back with the Python `mcap` package (CRCs
 # validated) and every JSON message is valid against its channel's JSON Schema.
@@ -25,7 +27,8 @@ log=target/test-mission.mcap
 cargo run --locked --quiet -- --sim --course config/test_course.toml --goals 1 --dt 0.002 \
     --quiet --log "$log" --summary target/test-mission.json
 "$venv/bin/python" scripts/check_mcap.py "$log" --expect-topic /tf --expect-topic /sim/truth \
-    --expect-topic /gait/command --expect-topic /vision/goals --expect-topic /mission/status
+    --expect-topic /gait/command --expect-topic /vision/goals --expect-topic /mission/status \
+    --expect-topic /tf/legs
 
 # The Python package: built with maturin for the test interpreter, installed, tested.
 rm -rf target/wheels

@@ -84,6 +84,19 @@ pub struct Summary {
     pub crossroads_seen: u32,
     pub replans: u32,
     pub log_path: Option<String>,
+    /// The body centre's distance from the nearest tape at the end, m.
+    pub tape_distance_end_m: f64,
+    /// Resident memory after the first simulated minute and at the end, kB (Linux; a run whose
+    /// memory grows shows it here).
+    pub rss_kb_at_60s: Option<u64>,
+    pub rss_kb_end: Option<u64>,
+}
+
+/// Resident memory of this process, kB (`VmRSS` of /proc/self/status; Linux only).
+fn rss_kb() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmRSS:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
 }
 
 impl std::fmt::Display for Summary {
@@ -224,6 +237,7 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
     let mut finished = false;
     let mut last_print = -10.0;
     let mut last_mission = None;
+    let (mut rss_60, mut tape_end) = (None, f64::NAN);
     let steps = (o.duration_s * o.control_hz).ceil() as u64;
     let mut periods: Vec<f64> = Vec::with_capacity(if o.realtime { steps as usize } else { 0 });
     let (mut misses, mut last_tick) = (0u64, Instant::now());
@@ -318,6 +332,11 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
             .tape_segments()
             .map(|(_, seg)| seg.distance_to(&xy))
             .fold(f64::INFINITY, f64::min);
+        tape_end = tape_d;
+        // Once, after the first minute (one read of /proc: memory growth shows against the end).
+        if rss_60.is_none() && s.time_s >= 60.0 {
+            rss_60 = Some(rss_kb());
+        }
         if let MissionStatus::Running {
             traversal: Some(t), ..
         } = &out.status
@@ -420,6 +439,9 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         crossroads_seen: crossroads,
         replans: controller.replans(),
         log_path,
+        tape_distance_end_m: tape_end,
+        rss_kb_at_60s: rss_60.flatten(),
+        rss_kb_end: rss_kb(),
     })
 }
 

@@ -915,3 +915,47 @@ fn live_teleop_reads_keys_from_a_terminal_and_stops_when_it_hangs_up() {
     let ended = s["sim_time_s"].as_f64().unwrap();
     assert!(ended - halted >= 5.0 && ended - halted < 10.0, "{s}");
 }
+
+const SOAK_COURSE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/config/soak_course.toml");
+
+/// An hour of simulated walking round the soak loop (about a minute of wall time; `.ci/run`
+/// runs it once): no NaN (the run would stop with an error), no memory growth, no deadline
+/// misses, the robot still on the tape and never lost.
+#[test]
+#[ignore = "an hour of simulated time: run with --ignored soak"]
+fn soak_an_hour_of_walking_round_the_loop() {
+    let dir = scratch("hexapodd-soak");
+    let summary = dir.join("soak.json");
+    let goals = ["1", "0"].repeat(40).join(",");
+    let out = hexapodd(&[
+        "--sim",
+        "--course",
+        SOAK_COURSE,
+        "--goals",
+        &goals,
+        "--duration",
+        "3600",
+        "--dt",
+        "0.002",
+        "--quiet",
+        "--log",
+        "none",
+        "--summary",
+        summary.to_str().unwrap(),
+    ]);
+    let s: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(&summary)
+            .unwrap_or_else(|_| panic!("no summary: {}", String::from_utf8_lossy(&out.stderr))),
+    )
+    .unwrap();
+    eprintln!("{s}");
+    let f = |k: &str| s[k].as_f64().unwrap();
+    assert_eq!(s["outcome"], "time limit reached", "{s}");
+    assert!(f("sim_time_s") >= 3599.9, "{s}");
+    assert!(f("goals_reached") >= 40.0, "{s}");
+    assert_eq!(s["deadline_misses"], 0);
+    assert!(f("tape_distance_end_m") < 0.05, "{s}");
+    assert!(f("tape_distance_mean_m") < 0.03, "{s}");
+    let (a, b) = (f("rss_kb_at_60s"), f("rss_kb_end"));
+    assert!(b <= a * 1.05 + 512.0, "memory grew from {a} kB to {b} kB");
+}
