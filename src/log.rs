@@ -343,7 +343,18 @@ fn write_log(
             data,
         )
     };
-    for r in rx {
+    // Drain in bursts and nap when empty, rather than parking on the channel: a parked
+    // receiver makes every send from the loop a wake-up (a system call and a context switch),
+    // which at a few thousand records per second costs the loop more than the logging does.
+    loop {
+        let r = match rx.try_recv() {
+            Ok(r) => r,
+            Err(std::sync::mpsc::TryRecvError::Empty) => {
+                std::thread::sleep(std::time::Duration::from_micros(500));
+                continue;
+            }
+            Err(std::sync::mpsc::TryRecvError::Disconnected) => break,
+        };
         let res = match r {
             Record::Config(c) => put(
                 &mut w,

@@ -20,27 +20,64 @@ pub struct Replay {
     pub divergence: Option<(u64, String)>,
 }
 
+/// Every message of the log as (topic, payload), in file order. The `mcap` crate's reader
+/// (`sans_io::LinearReader`) is driven here with a record length limit and chunk CRCs checked
+/// before a chunk's records are parsed: its `MessageStream` sets no limit on records inside
+/// chunks, so a damaged length there makes it allocate whatever the garbage says (a process
+/// abort, not an error).
+fn messages(bytes: &[u8]) -> mcap::McapResult<Vec<(String, Vec<u8>)>> {
+    use mcap::records::Record;
+    use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            // Records inside a chunk may exceed the file's size (they are compressed in it),
+            // not by exabytes: 64 times the file, between 16 MiB and 1 GiB.
+            .with_record_length_limit(bytes.len().saturating_mul(64).clamp(16 << 20, 1 << 30))
+            .with_validate_chunk_crcs(true)
+            .with_prevalidate_chunk_crcs(true),
+    );
+    let mut rest = bytes;
+    let mut topics = std::collections::HashMap::new();
+    let mut out = Vec::new();
+    while let Some(event) = reader.next_event() {
+        match event? {
+            LinearReadEvent::ReadRequest(need) => {
+                let n = need.min(rest.len());
+                reader.insert(n).copy_from_slice(&rest[..n]);
+                reader.notify_read(n);
+                rest = &rest[n..];
+            }
+            LinearReadEvent::Record { data, opcode } => match mcap::parse_record(opcode, data)? {
+                Record::Channel(c) => {
+                    topics.insert(c.id, c.topic);
+                }
+                Record::Message { header, data } => {
+                    let topic = topics.get(&header.channel_id).cloned().ok_or(
+                        mcap::McapError::UnknownChannel(header.sequence, header.channel_id),
+                    )?;
+                    out.push((topic, data.into_owned()));
+                }
+                _ => {}
+            },
+        }
+    }
+    Ok(out)
+}
+
 pub fn replay(path: &Path) -> Result<Replay> {
     let shown = path.display().to_string();
     let bytes = std::fs::read(path).with_context(|| format!("{shown}: cannot read the log"))?;
-    let stream = mcap::MessageStream::new_with_options(
-        &bytes,
-        enumset::EnumSet::only(mcap::read::Options::ValidateChunkCrcs),
-    )
-    .map_err(|e| anyhow::anyhow!("{shown}: not a readable MCAP file: {e}"))?;
+    let all = messages(&bytes).map_err(|e| anyhow::anyhow!("{shown}: the log is damaged: {e}"))?;
     let (mut config, mut inputs, mut outputs) = (None, Vec::new(), Vec::new());
-    for m in stream {
-        let m = m.map_err(|e| anyhow::anyhow!("{shown}: the log is damaged: {e}"))?;
-        let bad = |e: serde_json::Error| anyhow::anyhow!("{shown}: {}: {e}", m.channel.topic);
-        match m.channel.topic.as_str() {
-            "/run/config" => {
-                config = Some(serde_json::from_slice::<RunConfig>(&m.data).map_err(bad)?)
-            }
+    for (topic, data) in &all {
+        let bad = |e: serde_json::Error| anyhow::anyhow!("{shown}: {topic}: {e}");
+        match topic.as_str() {
+            "/run/config" => config = Some(serde_json::from_slice::<RunConfig>(data).map_err(bad)?),
             "/controller/input" => {
-                inputs.push(serde_json::from_slice::<ControllerInput>(&m.data).map_err(bad)?)
+                inputs.push(serde_json::from_slice::<ControllerInput>(data).map_err(bad)?)
             }
             "/gait/command" => {
-                outputs.push(serde_json::from_slice::<GaitRecord>(&m.data).map_err(bad)?)
+                outputs.push(serde_json::from_slice::<GaitRecord>(data).map_err(bad)?)
             }
             _ => {}
         }

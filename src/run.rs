@@ -72,6 +72,9 @@ pub struct Summary {
     pub tape_distance_mean_m: f64,
     pub tape_distance_max_m: f64,
     pub zmp_margin_min_m: f64,
+    /// The longest stretch with the ZMP margin negative (or no foot down), s, sampled per
+    /// control tick.
+    pub zmp_negative_longest_s: f64,
     pub deadline_misses: u64,
     /// With `--realtime`: loop period percentiles, ms.
     pub period_p50_ms: Option<f64>,
@@ -114,8 +117,11 @@ impl std::fmt::Display for Summary {
         )?;
         writeln!(
             f,
-            "body centre from the tape on line edges: mean {:.4} m, max {:.4} m; minimum ZMP margin {:.4} m",
-            self.tape_distance_mean_m, self.tape_distance_max_m, self.zmp_margin_min_m
+            "body centre from the tape on line edges: mean {:.4} m, max {:.4} m; minimum ZMP margin {:.4} m, negative for {:.2} s at most",
+            self.tape_distance_mean_m,
+            self.tape_distance_max_m,
+            self.zmp_margin_min_m,
+            self.zmp_negative_longest_s
         )?;
         write!(
             f,
@@ -229,6 +235,7 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
     let (mut frames, mut frames_with_line) = (0u64, 0u64);
     let (mut tape_sum, mut tape_n, mut tape_max) = (0.0, 0u64, 0.0f64);
     let mut zmp_min = f64::INFINITY;
+    let (mut negative_s, mut negative_longest) = (0.0, 0.0f64);
     let mut distance = 0.0;
     let mut last_xy = start_xy;
     let mut crossroads = 0u32;
@@ -324,14 +331,17 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         if let Some(m) = s.stability_margin {
             zmp_min = zmp_min.min(m);
         }
+        if s.stability_margin.is_none_or(|m| m < 0.0) {
+            negative_s += period;
+            negative_longest = negative_longest.max(negative_s);
+        } else {
+            negative_s = 0.0;
+        }
         if !s.pose.position.iter().all(|v| v.is_finite()) {
             bail!("the simulation diverged at t = {:.3} s", s.time_s);
         }
         // Body centre from the tape while on an on-line edge.
-        let tape_d = course
-            .tape_segments()
-            .map(|(_, seg)| seg.distance_to(&xy))
-            .fold(f64::INFINITY, f64::min);
+        let tape_d = course.tape_distance(&xy);
         tape_end = tape_d;
         // Once, after the first minute (one read of /proc: memory growth shows against the end).
         if rss_60.is_none() && s.time_s >= 60.0 {
@@ -428,6 +438,7 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         },
         tape_distance_max_m: tape_max,
         zmp_margin_min_m: if zmp_min.is_finite() { zmp_min } else { 0.0 },
+        zmp_negative_longest_s: negative_longest,
         deadline_misses: misses,
         period_p50_ms: percentile(&mut periods, 0.5),
         period_p99_ms: percentile(&mut periods, 0.99),

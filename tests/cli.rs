@@ -659,6 +659,32 @@ fn replay_reproduces_a_sim_run_and_rejects_damaged_logs() {
         assert_eq!(err.trim_end().lines().count(), 1, "{err}");
         assert!(err.contains(bad.to_str().unwrap()), "{err}");
     }
+    // Garbage anywhere (headers, chunk lengths, compressed data, the summary): an error
+    // line or, where the damage misses what replay reads, a replay, but never a crash.
+    for k in 1..40 {
+        let mut garbled = bytes.clone();
+        let at = garbled.len() * k / 40;
+        let end = (at + 16).min(garbled.len());
+        for b in &mut garbled[at..end] {
+            *b ^= 0xA5;
+        }
+        std::fs::write(&garbage, &garbled).unwrap();
+        let out = hexapodd(&["replay", garbage.to_str().unwrap()]);
+        assert!(
+            out.status.code().is_some_and(|c| c == 0 || c == 1),
+            "garbage at byte {at}: {:?} {}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr)
+        );
+        if !out.status.success() {
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(
+                err.trim_end().lines().count(),
+                1,
+                "garbage at byte {at}: {err}"
+            );
+        }
+    }
     std::fs::remove_dir_all(&dir).ok();
 }
 

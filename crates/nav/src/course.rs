@@ -1064,6 +1064,21 @@ impl Course {
     }
 
     /// All tape segments, each with the index of its edge.
+    /// Distance from `p` to the nearest tape (its centre line), m; infinite without tape.
+    /// Segments whose bounding box is farther than the nearest found so far are skipped.
+    pub fn tape_distance(&self, p: &Vector2<f64>) -> f64 {
+        let mut best = f64::INFINITY;
+        for (_, seg) in self.tape_segments() {
+            let (lo, hi) = seg.bounds();
+            let dx = (lo.x - p.x).max(p.x - hi.x).max(0.0);
+            let dy = (lo.y - p.y).max(p.y - hi.y).max(0.0);
+            if dx * dx + dy * dy < best * best {
+                best = best.min(seg.distance_to(p));
+            }
+        }
+        best
+    }
+
     pub fn tape_segments(&self) -> impl Iterator<Item = (usize, &Segment)> {
         self.edges
             .iter()

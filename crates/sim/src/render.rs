@@ -101,6 +101,8 @@ pub struct Renderer {
     noise_table: Vec<f32>,
     /// Tape segments in the frame's footprint, with their bounds padded by half the width.
     segments: Vec<(Segment, Vector2<f64>, Vector2<f64>)>,
+    /// Per entry of `segments`, an arc's end directions for [`arc_within`] (lines: unused).
+    arc_ends: Vec<(Vector2<f64>, Vector2<f64>)>,
     regions: Vec<usize>,
     scuffs: Vec<Scuff>,
     /// Scuff lookup over the footprint: per 0.1 m cell, the scuffs that reach into it.
@@ -111,6 +113,46 @@ pub struct Renderer {
 
 fn mix(c: [u8; 3], f: f64) -> [f64; 3] {
     [c[0] as f64 * f, c[1] as f64 * f, c[2] as f64 * f]
+}
+
+/// [`Segment::within`] for an arc without its `atan2`: the point's direction from the centre is
+/// within the sweep when it lies between the end directions `ends` (turning the sweep's way);
+/// outside it, the nearer end point decides.
+fn arc_within(
+    s: &Segment,
+    ends: &(Vector2<f64>, Vector2<f64>),
+    p: &Vector2<f64>,
+    half_width: f64,
+) -> bool {
+    let Segment::Arc {
+        center,
+        radius,
+        sweep,
+        ..
+    } = *s
+    else {
+        return false;
+    };
+    let d = p - center;
+    let r2 = d.norm_squared();
+    let (inner, outer) = ((radius - half_width).max(0.0), radius + half_width);
+    if r2 < inner * inner || r2 > outer * outer {
+        return false;
+    }
+    let sign = sweep.signum();
+    let (a0, a1) = ends;
+    let (c0, c1) = (sign * a0.perp(&d), sign * d.perp(a1));
+    let inside = if sweep.abs() <= std::f64::consts::PI {
+        c0 >= 0.0 && c1 >= 0.0
+    } else {
+        c0 >= 0.0 || c1 >= 0.0
+    };
+    if inside {
+        return true;
+    }
+    let hw2 = half_width * half_width;
+    (p - (center + a0 * radius)).norm_squared() <= hw2
+        || (p - (center + a1 * radius)).norm_squared() <= hw2
 }
 
 /// `x.floor() as i64` without the libm call (the default x86-64 target has no `roundsd`).
@@ -155,6 +197,7 @@ impl Renderer {
             shading,
             noise_table,
             segments: Vec::new(),
+            arc_ends: Vec::new(),
             regions: Vec::new(),
             scuffs: Vec::with_capacity(MAX_SCUFFS),
             scuff_cells: Vec::new(),
@@ -238,6 +281,15 @@ impl Renderer {
                     (s, a - halfv, b + halfv)
                 }),
         );
+        self.arc_ends.clear();
+        self.arc_ends
+            .extend(self.segments.iter().map(|(s, _, _)| match *s {
+                Segment::Arc { start, sweep, .. } => (
+                    Vector2::new(start.cos(), start.sin()),
+                    Vector2::new((start + sweep).cos(), (start + sweep).sin()),
+                ),
+                Segment::Line { .. } => (Vector2::zeros(), Vector2::zeros()),
+            }));
         self.regions.clear();
         self.regions.extend(
             course
@@ -358,6 +410,11 @@ impl Renderer {
                 let (u1, v1) = ((bu + BLOCK).min(w), (bv + BLOCK).min(h));
                 let corners = [(bu, bv), (u1 - 1, bv), (bu, v1 - 1), (u1 - 1, v1 - 1)]
                     .map(|(u, v)| floor_at(&(rot * self.rays[(v * w + u) as usize])));
+                // The tape segments that can reach into this block (all when the block's
+                // footprint is unbounded or too many do), and its material when one covers it.
+                let mut near = [0u16; 16];
+                let mut n_near = usize::MAX;
+                let mut block_material = None;
                 let plain = if corners.iter().all(Option::is_some) {
                     let pts = corners.map(|c| c.unwrap_or_default());
                     let blo = pts
@@ -372,11 +429,26 @@ impl Renderer {
                     let centre = (pts[0] + pts[1] + pts[2] + pts[3]) / 4.0;
                     let radius = pts.iter().map(|p| (p - centre).norm()).fold(0.0, f64::max);
                     let m = material_at(&pts[0]);
-                    let uniform = pts[1..].iter().all(|p| material_at(p) == m)
+                    let one_material = pts[1..].iter().all(|p| material_at(p) == m)
                         && !self
                             .regions
                             .iter()
-                            .any(|&i| course.floor[i].polygon.iter().any(inside))
+                            .any(|&i| course.floor[i].polygon.iter().any(inside));
+                    if one_material {
+                        block_material = Some(m);
+                    }
+                    n_near = 0;
+                    for (k, (_, lo, hi)) in self.segments.iter().enumerate() {
+                        if lo.x <= bhi.x && lo.y <= bhi.y && hi.x >= blo.x && hi.y >= blo.y {
+                            if n_near == near.len() {
+                                n_near = usize::MAX;
+                                break;
+                            }
+                            near[n_near] = k as u16;
+                            n_near += 1;
+                        }
+                    }
+                    let uniform = one_material
                         && !self.segments.iter().any(|(seg, lo, hi)| {
                             lo.x <= bhi.x
                                 && lo.y <= bhi.y
@@ -402,13 +474,24 @@ impl Renderer {
                             None => match floor_at(&dw) {
                                 None => mix(o.background_rgb, 1.0),
                                 Some(p) => {
-                                    let on_tape = self.segments.iter().any(|(s, lo, hi)| {
+                                    let test = |k: usize| {
+                                        let (s, lo, hi) = &self.segments[k];
                                         p.x >= lo.x
                                             && p.y >= lo.y
                                             && p.x <= hi.x
                                             && p.y <= hi.y
-                                            && s.within(&p, half_tape)
-                                    });
+                                            && match s {
+                                                Segment::Arc { .. } => {
+                                                    arc_within(s, &self.arc_ends[k], &p, half_tape)
+                                                }
+                                                Segment::Line { .. } => s.within(&p, half_tape),
+                                            }
+                                    };
+                                    let on_tape = if n_near == usize::MAX {
+                                        (0..self.segments.len()).any(test)
+                                    } else {
+                                        near[..n_near].iter().any(|&k| test(k as usize))
+                                    };
                                     if on_tape {
                                         let mut c = mix(o.tape_rgb, 1.0);
                                         if o.highlight_level > 0 && hrx > 0.0 && hry > 0.0 {
@@ -426,7 +509,8 @@ impl Renderer {
                                         }
                                         c
                                     } else {
-                                        mix(colour(material_at(&p)), self.scuff_shade(&p))
+                                        let m = block_material.unwrap_or_else(|| material_at(&p));
+                                        mix(colour(m), self.scuff_shade(&p))
                                     }
                                 }
                             },
@@ -469,7 +553,13 @@ impl Renderer {
         let (n, list) = &self.scuff_cells[(cy * dx + cx) as usize];
         for &k in &list[..*n as usize] {
             let s = &self.scuffs[k as usize];
-            if (Segment::Line { a: s.a, b: s.b }).distance_to(p) <= s.half_width {
+            // Outside the scuff's box grown by its half width, it is farther than that.
+            let (lo, hi) = (s.a.inf(&s.b), s.a.sup(&s.b));
+            let hw = s.half_width;
+            if p.x < lo.x - hw || p.y < lo.y - hw || p.x > hi.x + hw || p.y > hi.y + hw {
+                continue;
+            }
+            if (Segment::Line { a: s.a, b: s.b }).distance_to(p) <= hw {
                 return 1.0 - s.darkness;
             }
         }
@@ -480,5 +570,40 @@ impl Renderer {
     pub fn project_world(&self, pose: &BodyPose, p: &Vector3<f64>) -> Option<Vector2<f64>> {
         let body = pose.transform().inverse() * Point3::from(*p);
         self.camera.project_body(&body.coords)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(2000))]
+        /// The renderer's arc test agrees with the course's own (`Segment::within`, by
+        /// `atan2`) away from the last bits of the sweep's ends.
+        #[test]
+        fn arc_within_agrees_with_segment_within(
+            start in -4.0f64..4.0,
+            sweep in prop_oneof![-6.0f64..-0.1, 0.1f64..6.0],
+            radius in 0.2f64..1.0,
+            dr in -0.02f64..0.02,
+            ang in -7.0f64..7.0,
+        ) {
+            // Points near the circle: inside and outside the tape's width, along and past
+            // the ends.
+            let r = radius + dr;
+            let s = Segment::Arc { center: Vector2::new(0.3, -0.2), radius, start, sweep };
+            let ends = (
+                Vector2::new(start.cos(), start.sin()),
+                Vector2::new((start + sweep).cos(), (start + sweep).sin()),
+            );
+            let p = Vector2::new(0.3, -0.2) + Vector2::new(ang.cos(), ang.sin()) * r;
+            let hw = 0.0095;
+            // Skip points within 1e-9 rad of an end direction (rounding decides there).
+            let rel = ((ang - start) * sweep.signum()).rem_euclid(2.0 * std::f64::consts::PI);
+            prop_assume!((rel - sweep.abs()).abs() > 1e-9 && rel > 1e-9);
+            prop_assert_eq!(arc_within(&s, &ends, &p, hw), s.within(&p, hw));
+        }
     }
 }
