@@ -7,6 +7,7 @@ mod hardware;
 mod log;
 mod optimize_gait;
 mod perception;
+mod plot;
 mod replay;
 mod run;
 mod teleop;
@@ -178,6 +179,18 @@ enum Command {
     Replay {
         /// An MCAP log written by `hexapodd --sim`.
         log: PathBuf,
+    },
+    /// Draw a simulation log as a PNG: the course (floor materials, tape, nodes) and the path
+    /// the body took (red, from green to blue).
+    Plot {
+        /// An MCAP log written by `hexapodd --sim`.
+        log: PathBuf,
+        /// The image to write.
+        #[arg(long, default_value = "run.png")]
+        out: PathBuf,
+        /// Pixels per metre.
+        #[arg(long, default_value_t = 100.0)]
+        scale: f64,
     },
     /// With `--serial PORT`: find each servo's centre pulse and direction interactively (one
     /// command per line on stdin: + - ++ -- to move the centre, t to test the direction, r to
@@ -690,6 +703,22 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Calibrate { .. } => {
             anyhow::bail!("calibrate needs the board's port: hexapodd --serial PORT calibrate")
+        }
+        Command::Plot { log, out, scale } => {
+            let p = plot::plot(&log, &out, scale)?;
+            println!(
+                "{}: {} × {} px, {} path points{}",
+                out.display(),
+                p.width,
+                p.height,
+                p.path_points,
+                if p.course {
+                    ""
+                } else {
+                    " (no course in the log)"
+                }
+            );
+            Ok(())
         }
         Command::OptimizeGait {
             out,

@@ -25,7 +25,7 @@ pub struct Replay {
 /// before a chunk's records are parsed: its `MessageStream` sets no limit on records inside
 /// chunks, so a damaged length there makes it allocate whatever the garbage says (a process
 /// abort, not an error).
-fn messages(bytes: &[u8]) -> mcap::McapResult<Vec<(String, Vec<u8>)>> {
+pub(crate) fn messages(bytes: &[u8]) -> mcap::McapResult<Vec<(String, Vec<u8>)>> {
     use mcap::records::Record;
     use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
     let mut reader = LinearReader::new_with_options(

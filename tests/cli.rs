@@ -985,3 +985,66 @@ fn soak_an_hour_of_walking_round_the_loop() {
     let (a, b) = (f("rss_kb_at_60s"), f("rss_kb_end"));
     assert!(b <= a * 1.05 + 512.0, "memory grew from {a} kB to {b} kB");
 }
+
+#[test]
+fn plot_draws_the_course_and_the_path_from_a_log() {
+    let dir = scratch("hexapodd-plot");
+    let log = dir.join("run.mcap");
+    let png = dir.join("run.png");
+    let out = hexapodd(&[
+        "--sim",
+        "--course",
+        TEST_COURSE,
+        "--goals",
+        "1",
+        "--dt",
+        "0.002",
+        "--quiet",
+        "--log",
+        log.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = hexapodd(&[
+        "plot",
+        log.to_str().unwrap(),
+        "--out",
+        png.to_str().unwrap(),
+        "--scale",
+        "100",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let img = image::open(&png).unwrap().to_rgb8();
+    // The test course's floor spans −0.2…4.3 m by −0.2…3.2 m, plus 0.2 m of margin each side.
+    assert_eq!((img.width(), img.height()), (490, 380));
+    let at = |x: f64, y: f64| {
+        let (u, v) = (((x + 0.4) * 100.0) as u32, ((3.4 - y) * 100.0) as u32);
+        img.get_pixel(u, v).0
+    };
+    // The chord e (y = 1.5 m), never walked: tape. The hall's white floor beside it.
+    assert_eq!(at(2.0, 1.5), [20, 20, 20]);
+    assert_eq!(at(2.0, 1.8), [245, 245, 240]);
+    // The grey tiles in the south-east.
+    assert_eq!(at(3.8, 0.9), [175, 175, 175]);
+    // The walk from the start to the west tee: red path pixels along edge a.
+    let red = img
+        .pixels()
+        .filter(|p| p.0[0] > 150 && p.0[1] < 120 && p.0[2] < 120)
+        .count();
+    assert!(red > 150, "{red} path pixels");
+    // A log with nothing to draw, or none at all: one line.
+    let out = hexapodd(&["plot", dir.join("missing.mcap").to_str().unwrap()]);
+    assert!(!out.status.success());
+    assert_eq!(
+        String::from_utf8_lossy(&out.stderr).trim().lines().count(),
+        1
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
