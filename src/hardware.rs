@@ -64,6 +64,8 @@ pub struct SerialOptions {
     pub teleop: Option<crate::teleop_input::Feed>,
     /// Draw the teleop status in the terminal (a live feed).
     pub teleop_ui: bool,
+    /// Real-time scheduling and locked memory for the loop (`--rt`).
+    pub rt: bool,
 }
 
 /// What a hardware run did.
@@ -82,6 +84,8 @@ pub struct SerialSummary {
     pub mission: Option<String>,
     /// How a teleoperated run ended.
     pub teleop: Option<String>,
+    /// What `--rt` got.
+    pub realtime: Option<String>,
 }
 
 impl std::fmt::Display for SerialSummary {
@@ -105,6 +109,9 @@ impl std::fmt::Display for SerialSummary {
         }
         if let Some(t) = &self.teleop {
             write!(f, "\nteleop: {t}")?;
+        }
+        if let Some(r) = &self.realtime {
+            write!(f, "\n{r}")?;
         }
         Ok(())
     }
@@ -249,6 +256,8 @@ pub fn run_serial(mut o: SerialOptions, stop: Arc<AtomicBool>) -> Result<SerialS
             .min(1 << 22),
     );
     let (mut ticks, mut misses, mut reconnects) = (0u64, 0u64, 0u32);
+    // After the vision thread is spawned: it keeps the default policy.
+    let realtime = o.rt.then(crate::rt::enter);
     let mut deadline = start;
     let mut last = start;
     let mut joints = stand;
@@ -414,5 +423,6 @@ pub fn run_serial(mut o: SerialOptions, stop: Arc<AtomicBool>) -> Result<SerialS
         frames_seen,
         mission: mission_state,
         teleop: teleop_end,
+        realtime,
     })
 }

@@ -9,6 +9,7 @@ mod optimize_gait;
 mod perception;
 mod plot;
 mod replay;
+mod rt;
 mod run;
 mod teleop;
 mod teleop_input;
@@ -151,6 +152,11 @@ struct Cli {
     /// `TIME connected|lost|silent keyboard|gamepad`.
     #[arg(long, value_name = "FILE", conflicts_with_all = ["walk", "frames", "camera"])]
     teleop_script: Option<PathBuf>,
+
+    /// With --serial, or --sim --realtime: run the control loop on a real-time scheduling policy
+    /// (SCHED_FIFO) with locked memory where the OS allows it (root); otherwise a warning.
+    #[arg(long)]
+    rt: bool,
 
     /// Write the run's summary as JSON.
     #[arg(long, value_name = "FILE")]
@@ -563,6 +569,7 @@ fn sim(cli: &Cli, robot: Robot, robot_cfg: &RobotConfig) -> Result<()> {
         },
         config,
         realtime: cli.realtime,
+        rt: cli.rt,
     };
     let summary = run::simulate(options)?;
     println!("{summary}");
@@ -646,6 +653,7 @@ fn serial(cli: &Cli, robot: Robot, port: &str) -> Result<()> {
             vision,
             teleop,
             teleop_ui,
+            rt: cli.rt,
         },
         stop,
     )?;

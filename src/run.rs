@@ -50,6 +50,8 @@ pub struct SimOptions {
     pub config: mcap_log::RunConfig,
     /// Pace the loop to the wall clock (absolute deadlines) instead of running flat out.
     pub realtime: bool,
+    /// With `realtime`: real-time scheduling and locked memory (`--rt`).
+    pub rt: bool,
 }
 
 /// The simulated camera: the physical pinhole fitted to the seed's calibration, at 176 × 143.
@@ -93,6 +95,8 @@ pub struct Summary {
     /// memory grows shows it here).
     pub rss_kb_at_60s: Option<u64>,
     pub rss_kb_end: Option<u64>,
+    /// What `--rt` got.
+    pub rt: Option<String>,
 }
 
 /// Resident memory of this process, kB (`VmRSS` of /proc/self/status; Linux only).
@@ -139,6 +143,9 @@ impl std::fmt::Display for Summary {
                 f,
                 "\nloop period jitter: p50 {a:.3} ms, p99 {b:.3} ms, max {c:.3} ms"
             )?;
+        }
+        if let Some(r) = &self.rt {
+            write!(f, "\n{r}")?;
         }
         if let Some(p) = &self.log_path {
             write!(f, "\nlog: {p}")?;
@@ -230,6 +237,8 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
     if let Some(l) = &mut logger {
         l.log(Record::Config(Box::new(o.config.clone())));
     }
+    // After the logger thread is spawned: it keeps the default policy.
+    let rt = (o.realtime && o.rt).then(crate::rt::enter);
     let wall = Instant::now();
     let goals_total = o.goals.len();
     let (mut frames, mut frames_with_line) = (0u64, 0u64);
@@ -453,6 +462,7 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         tape_distance_end_m: tape_end,
         rss_kb_at_60s: rss_60.flatten(),
         rss_kb_end: rss_kb(),
+        rt,
     })
 }
 

@@ -436,6 +436,34 @@ fn serial_walks_the_robot_against_the_ssc32_emulator() {
 }
 
 #[test]
+fn rt_asks_for_real_time_scheduling_and_never_fails_for_it() {
+    let emu = hexapod_driver::emulator::spawn().unwrap();
+    let out = hexapodd(&[
+        "--serial",
+        &emu.path,
+        "--walk",
+        "0.04,0,0",
+        "--duration",
+        "1",
+        "--quiet",
+        "--rt",
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // Granted (root) or refused with a warning: either way the run says which, and ran.
+    assert!(
+        stdout.contains("real-time: SCHED_FIFO priority 50")
+            || stdout.contains("warning: real-time: no SCHED_FIFO"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("jitter"), "{stdout}");
+}
+
+#[test]
 fn serial_faults_end_in_one_line() {
     use hexapod_driver::emulator::Mode;
     // A board that does not answer.
