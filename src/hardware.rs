@@ -44,6 +44,8 @@ struct Seen {
     goals: [Vector2<f64>; 8],
     count: usize,
     crossroad: bool,
+    /// When the frame was grabbed, s since the loop's start.
+    grabbed_s: f64,
 }
 
 pub struct SerialOptions {
@@ -81,6 +83,9 @@ pub struct SerialSummary {
     pub period_max_ms: f64,
     pub bytes_sent: u64,
     pub frames_seen: u64,
+    /// From grabbing a camera frame to sending the first servo frame computed with its
+    /// detection: p50, p99, max, ms.
+    pub vision_latency_ms: Option<[f64; 3]>,
     pub mission: Option<String>,
     /// How a teleoperated run ended.
     pub teleop: Option<String>,
@@ -106,6 +111,12 @@ impl std::fmt::Display for SerialSummary {
         )?;
         if let Some(m) = &self.mission {
             write!(f, "\nmission: {m}; camera frames used {}", self.frames_seen)?;
+        }
+        if let Some([a, b, c]) = self.vision_latency_ms {
+            write!(
+                f,
+                "\nvision-to-servo latency: p50 {a:.2} ms, p99 {b:.2} ms, max {c:.2} ms"
+            )?;
         }
         if let Some(t) = &self.teleop {
             write!(f, "\nteleop: {t}")?;
@@ -150,7 +161,8 @@ fn spawn_vision(
         let mut frame = ImageFrame::default();
         let mut n = 0;
         while !stop.load(Ordering::Relaxed) {
-            match source.latest(&mut frame, start.elapsed().as_secs_f64()) {
+            let grabbed_s = start.elapsed().as_secs_f64();
+            match source.latest(&mut frame, grabbed_s) {
                 Ok(true) => {
                     if let Ok(d) = det.detect_frame(&frame) {
                         let mut goals = [Vector2::zeros(); 8];
@@ -161,6 +173,7 @@ fn spawn_vision(
                             goals,
                             count: d.goals_input.len().min(8),
                             crossroad: d.crossroad(),
+                            grabbed_s,
                         };
                         if let Ok(mut s) = slot.lock() {
                             *s = Some(seen);
@@ -261,6 +274,14 @@ pub fn run_serial(mut o: SerialOptions, stop: Arc<AtomicBool>) -> Result<SerialS
     let mut deadline = start;
     let mut last = start;
     let mut joints = stand;
+    // Grab times of the detections used this tick, and the latencies (capacity reserved: the
+    // loop does not allocate).
+    let mut used_grab = None::<f64>;
+    let mut latencies: Vec<f64> = Vec::with_capacity(if controller.is_some() {
+        periods.capacity()
+    } else {
+        0
+    });
     while !stop.load(Ordering::Relaxed) && end.is_none_or(|e| Instant::now() < e) {
         deadline += period;
         let now = Instant::now();
@@ -283,6 +304,7 @@ pub fn run_serial(mut o: SerialOptions, stop: Arc<AtomicBool>) -> Result<SerialS
                 let seen = slot.lock().ok().and_then(|mut s| s.take());
                 if let Some(seen) = seen {
                     c.see(&seen.goals[..seen.count], seen.crossroad);
+                    used_grab = Some(seen.grabbed_s);
                 }
                 let (out, g) = c.step(dt)?;
                 let q = g.joints;
@@ -368,6 +390,12 @@ pub fn run_serial(mut o: SerialOptions, stop: Arc<AtomicBool>) -> Result<SerialS
             robot.board().resend_all();
             deadline = Instant::now();
         }
+        if let Some(g) = used_grab.take()
+            && latencies.len() < latencies.capacity()
+        {
+            // The frame computed with this detection has gone out.
+            latencies.push(start.elapsed().as_secs_f64() - g);
+        }
         if let Some(c) = &mut controller {
             // No position feedback on the SSC-32: the servos are where they were sent.
             c.observe(&joints, None);
@@ -421,6 +449,11 @@ pub fn run_serial(mut o: SerialOptions, stop: Arc<AtomicBool>) -> Result<SerialS
         period_max_ms: sorted.last().map_or(0.0, |m| m * 1e3),
         bytes_sent: robot.board().bytes_sent(),
         frames_seen,
+        vision_latency_ms: (!latencies.is_empty()).then(|| {
+            latencies.sort_by(f64::total_cmp);
+            let q = |p: f64| latencies[((latencies.len() - 1) as f64 * p).round() as usize] * 1e3;
+            [q(0.5), q(0.99), q(1.0)]
+        }),
         mission: mission_state,
         teleop: teleop_end,
         realtime,

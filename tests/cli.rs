@@ -602,6 +602,15 @@ fn serial_runs_the_mission_on_camera_frames_from_a_directory() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(0);
     assert!(used >= 20, "{stdout}");
+    eprintln!("{stdout}");
+    // Grab to servo frame: the detection waits at most a control period (20 ms) for the loop.
+    let p50: f64 = stdout
+        .split("vision-to-servo latency: p50 ")
+        .nth(1)
+        .and_then(|s| s.split_whitespace().next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(f64::NAN);
+    assert!(p50 > 0.0 && p50 < 100.0, "{stdout}");
     let b = emu.board.lock().unwrap();
     assert!(b.malformed.is_empty(), "{:?}", b.malformed);
     assert!(b.frames.len() >= 80, "{} frames", b.frames.len());
