@@ -212,7 +212,15 @@ impl Logger {
     /// Start the logger thread writing to `path`; `capacity` records may wait in the channel.
     /// `blocking`: wait for room instead of dropping (simulation, where time is the loop's own
     /// and the log must be complete and reproducible).
-    pub fn start(path: &Path, capacity: usize, blocking: bool, robot: &Robot) -> Result<Self> {
+    /// With `live` every record also goes out on the same topic, with the same schema, to
+    /// Foxglove WebSocket clients of a server started by [`serve_live`].
+    pub fn start(
+        path: &Path,
+        capacity: usize,
+        blocking: bool,
+        robot: &Robot,
+        live: bool,
+    ) -> Result<Self> {
         let file = File::create(path)
             .with_context(|| format!("{}: cannot create the log", path.display()))?;
         let (tx, rx) = sync_channel(capacity);
@@ -220,7 +228,7 @@ impl Logger {
         let robot = robot.clone();
         let thread = std::thread::Builder::new()
             .name("mcap-logger".into())
-            .spawn(move || write_log(BufWriter::new(file), rx, shown, robot))
+            .spawn(move || write_log(BufWriter::new(file), rx, shown, robot, live))
             .context("starting the logger thread")?;
         Ok(Self {
             tx: Some(tx),
@@ -271,11 +279,24 @@ impl Logger {
     }
 }
 
+/// Start the Foxglove WebSocket server on 127.0.0.1:`port` (0: any free port); the port it
+/// listens on.
+pub fn serve_live(port: u16) -> Result<u16> {
+    let server = foxglove::WebSocketServer::new()
+        .name("hexapodd")
+        .bind("127.0.0.1", port)
+        .start_blocking()
+        .map_err(|e| anyhow::anyhow!("--live: cannot serve on 127.0.0.1:{port}: {e}"))?;
+    // The handle may go: the server runs until the process ends.
+    Ok(server.port())
+}
+
 fn write_log(
     out: BufWriter<File>,
     rx: Receiver<Record>,
     path: String,
     robot: Robot,
+    live: bool,
 ) -> Result<u64> {
     let err = |e: mcap::McapError| anyhow::anyhow!("{path}: writing the log: {e}");
     let options = mcap::WriteOptions::new()
@@ -284,11 +305,30 @@ fn write_log(
         .library("hexapodd");
     let mut w = options.create(out).map_err(err)?;
     let meta = BTreeMap::new();
+    // Per MCAP channel id, its twin on the live server.
+    let mut twins: Vec<Option<std::sync::Arc<foxglove::RawChannel>>> = Vec::new();
     let mut channel = |name: &str, schema: &str, topic: &str| -> Result<u16> {
         let sid = w
             .add_schema(name, "jsonschema", schema.as_bytes())
             .map_err(err)?;
-        w.add_channel(sid, topic, "json", &meta).map_err(err)
+        let id = w.add_channel(sid, topic, "json", &meta).map_err(err)?;
+        if live {
+            let twin = foxglove::ChannelBuilder::new(topic)
+                .message_encoding("json")
+                .schema(foxglove::Schema::new(
+                    name,
+                    "jsonschema",
+                    schema.as_bytes().to_vec(),
+                ))
+                .build_raw()
+                .map_err(|e| anyhow::anyhow!("--live: channel {topic}: {e}"))?;
+            let k = id as usize;
+            if twins.len() <= k {
+                twins.resize(k + 1, None);
+            }
+            twins[k] = Some(twin);
+        }
+        Ok(id)
     };
     let schema = |s: schemars::Schema| serde_json::to_string(&s).unwrap_or_default();
     let tf = channel("foxglove.FrameTransform", FRAME_TRANSFORM_SCHEMA, "/tf")?;
@@ -333,6 +373,14 @@ fn write_log(
     let mut put = |w: &mut mcap::Writer<BufWriter<File>>, ch: u16, t: f64, data: &[u8]| {
         seq = seq.wrapping_add(1);
         written += 1;
+        if let Some(Some(twin)) = twins.get(ch as usize) {
+            twin.log_with_meta(
+                data,
+                foxglove::PartialMetadata {
+                    log_time: Some(ns(t)),
+                },
+            );
+        }
         w.write_to_known_channel(
             &mcap::records::MessageHeader {
                 channel_id: ch,

@@ -158,6 +158,15 @@ struct Cli {
     #[arg(long)]
     rt: bool,
 
+    /// With --sim: serve the log's topics live over the Foxglove WebSocket protocol on
+    /// 127.0.0.1 (Foxglove: Open connection → Foxglove WebSocket), paced to the wall clock.
+    #[arg(long)]
+    live: bool,
+
+    /// Port for --live (0: any free one; the one taken is printed).
+    #[arg(long, default_value_t = 8765)]
+    live_port: u16,
+
     /// Write the run's summary as JSON.
     #[arg(long, value_name = "FILE")]
     summary: Option<PathBuf>,
@@ -470,6 +479,7 @@ fn sim_teleop(cli: &Cli, robot: Robot) -> Result<()> {
     if !(cli.rate.is_finite() && cli.rate > 0.0) {
         anyhow::bail!("--rate: expected a control rate > 0 Hz, found {}", cli.rate);
     }
+    let live = start_live(cli)?;
     let (feed, script_end) = teleop_feed(cli)?;
     let duration = cli
         .duration
@@ -501,7 +511,8 @@ fn sim_teleop(cli: &Cli, robot: Robot) -> Result<()> {
         control_hz: cli.rate,
         duration_s: duration,
         feed,
-        live: script_end.is_none() || cli.realtime,
+        live: script_end.is_none() || cli.realtime || live,
+        serve: live,
         log: match &cli.log {
             Some(p) if p.as_os_str() == "none" => None,
             Some(p) => Some(p.clone()),
@@ -519,10 +530,24 @@ fn sim_teleop(cli: &Cli, robot: Robot) -> Result<()> {
     Ok(())
 }
 
+/// `--live`: the server, before the run; its address on stderr.
+fn start_live(cli: &Cli) -> Result<bool> {
+    if !cli.live {
+        return Ok(false);
+    }
+    if cli.log.as_ref().is_some_and(|p| p.as_os_str() == "none") {
+        anyhow::bail!("--live serves the log's topics: it needs a log (drop --log none)");
+    }
+    let port = log::serve_live(cli.live_port)?;
+    eprintln!("live: ws://127.0.0.1:{port} (Foxglove: Open connection, Foxglove WebSocket)");
+    Ok(true)
+}
+
 fn sim(cli: &Cli, robot: Robot, robot_cfg: &RobotConfig) -> Result<()> {
     if cli.teleop || cli.teleop_script.is_some() {
         return sim_teleop(cli, robot);
     }
+    let live = start_live(cli)?;
     let m = mission_inputs(cli)?;
     let config = log::RunConfig {
         robot_toml: robot_cfg.to_toml(),
@@ -568,8 +593,9 @@ fn sim(cli: &Cli, robot: Robot, robot_cfg: &RobotConfig) -> Result<()> {
             None => Some(PathBuf::from("hexapod-sim.mcap")),
         },
         config,
-        realtime: cli.realtime,
+        realtime: cli.realtime || live,
         rt: cli.rt,
+        live,
     };
     let summary = run::simulate(options)?;
     println!("{summary}");

@@ -52,6 +52,8 @@ pub struct SimOptions {
     pub realtime: bool,
     /// With `realtime`: real-time scheduling and locked memory (`--rt`).
     pub rt: bool,
+    /// Serve the log's records live too (`--live`; the server is already started).
+    pub live: bool,
 }
 
 /// The simulated camera: the physical pinhole fitted to the seed's calibration, at 176 × 143.
@@ -231,7 +233,7 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
     let mut detector = Detector::new(DetectorConfig::default())?;
     let mut frame = ImageFrame::default();
     let mut logger = match &o.log {
-        Some(p) => Some(Logger::start(p, 4096, true, &o.robot)?),
+        Some(p) => Some(Logger::start(p, 4096, true, &o.robot, o.live)?),
         None => None,
     };
     if let Some(l) = &mut logger {

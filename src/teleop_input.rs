@@ -36,6 +36,7 @@ pub struct Script {
 fn key_name(k: Key) -> String {
     match k {
         Key::Char(' ') => "space".into(),
+        Key::Char('#') => "hash".into(),
         Key::Char(c) => c.to_string(),
         Key::Up => "up".into(),
         Key::Down => "down".into(),
@@ -83,6 +84,8 @@ fn source(word: &str) -> Result<Source, String> {
 fn parse_key(word: &str) -> Result<Key, String> {
     Ok(match word {
         "space" => Key::Char(' '),
+        // `#` starts a comment.
+        "hash" => Key::Char('#'),
         "up" => Key::Up,
         "down" => Key::Down,
         "left" => Key::Left,
@@ -101,7 +104,7 @@ fn parse_key(word: &str) -> Result<Key, String> {
 impl Script {
     /// Parse a script: one event per line, `TIME WHAT…`, times in seconds, non-decreasing;
     /// `#` starts a comment. The events:
-    /// `key K` (a character, or space, enter, esc, tab, up, down, left, right, ctrl-c),
+    /// `key K` (a character, or space, hash, enter, esc, tab, up, down, left, right, ctrl-c),
     /// `axis left_x|left_y|right_x|right_y VALUE` (−1…1),
     /// `button NAME down|up` (south, east, west, north, start, select, left_bumper,
     /// right_bumper, dpad_up, dpad_down, dpad_left, dpad_right),

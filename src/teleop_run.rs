@@ -240,6 +240,8 @@ pub struct TeleopSimOptions {
     pub feed: Feed,
     /// Pace to the wall clock and draw the terminal display.
     pub live: bool,
+    /// Serve the log's records over the Foxglove WebSocket server too (`--live`).
+    pub serve: bool,
     pub log: Option<std::path::PathBuf>,
 }
 
@@ -319,7 +321,7 @@ pub fn simulate(o: TeleopSimOptions) -> Result<TeleopSummary> {
         crate::run::build_model(&o.robot, o.model, o.dt_s, o.friction, &o.terrain, pose, q0)?;
     let mut driver = TeleopDriver::new(&o.robot, &o.gait, o.feed, period, (Vector2::zeros(), 0.0))?;
     let mut logger = match &o.log {
-        Some(p) => Some(Logger::start(p, 4096, !o.live, &o.robot)?),
+        Some(p) => Some(Logger::start(p, 4096, !o.live, &o.robot, o.serve)?),
         None => None,
     };
     let mut ui = if o.live {

@@ -1085,3 +1085,90 @@ fn plot_draws_the_course_and_the_path_from_a_log() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn live_serves_the_topics_over_the_foxglove_websocket_protocol() {
+    use std::io::{BufRead, BufReader};
+    use tungstenite::client::IntoClientRequest;
+    use tungstenite::{Message, stream::MaybeTlsStream};
+    let dir = scratch("hexapodd-live");
+    let log = dir.join("live.mcap");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_hexapodd"))
+        .args([
+            "--sim",
+            "--course",
+            TEST_COURSE,
+            "--goals",
+            "1",
+            "--dt",
+            "0.002",
+            "--live",
+            "--live-port",
+            "0",
+            "--duration",
+            "30",
+            "--quiet",
+            "--log",
+        ])
+        .arg(&log)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
+    let first = lines.next().unwrap().unwrap();
+    let url = first
+        .strip_prefix("live: ")
+        .and_then(|s| s.split_whitespace().next())
+        .unwrap_or_else(|| panic!("{first}"))
+        .to_owned();
+    let mut request = url.as_str().into_client_request().unwrap();
+    request
+        .headers_mut()
+        .insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
+    let (mut ws, _) = tungstenite::connect(request).unwrap();
+    if let MaybeTlsStream::Plain(s) = ws.get_mut() {
+        s.set_read_timeout(Some(std::time::Duration::from_secs(10)))
+            .unwrap();
+    }
+    // The server advertises the log's channels, with their JSON Schemas.
+    let mut truth = None;
+    while truth.is_none() {
+        if let Message::Text(t) = ws.read().unwrap() {
+            let doc: serde_json::Value = serde_json::from_str(&t).unwrap();
+            if doc["op"] == "advertise" {
+                for c in doc["channels"].as_array().unwrap() {
+                    if c["topic"] == "/sim/truth" {
+                        assert_eq!(c["encoding"], "json");
+                        assert_eq!(c["schemaEncoding"], "jsonschema");
+                        truth = c["id"].as_u64();
+                    }
+                }
+            }
+        }
+    }
+    let sub = serde_json::json!({
+        "op": "subscribe",
+        "subscriptions": [{"id": 7, "channelId": truth.unwrap()}],
+    });
+    ws.send(Message::Text(sub.to_string().into())).unwrap();
+    // Message data: opcode 1, subscription id, log time (ns), the record as logged.
+    let mut got = 0;
+    let mut last_t = 0u64;
+    while got < 5 {
+        if let Message::Binary(b) = ws.read().unwrap() {
+            assert_eq!(b[0], 1);
+            assert_eq!(u32::from_le_bytes(b[1..5].try_into().unwrap()), 7);
+            let t = u64::from_le_bytes(b[5..13].try_into().unwrap());
+            assert!(t >= last_t, "time went back");
+            last_t = t;
+            let doc: serde_json::Value = serde_json::from_slice(&b[13..]).unwrap();
+            assert_eq!(doc["position"].as_array().unwrap().len(), 3);
+            assert!((doc["time_s"].as_f64().unwrap() * 1e9 - t as f64).abs() < 2.0);
+            got += 1;
+        }
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    std::fs::remove_dir_all(&dir).ok();
+}
