@@ -68,6 +68,9 @@ pub struct SerialOptions {
     pub teleop_ui: bool,
     /// Real-time scheduling and locked memory for the loop (`--rt`).
     pub rt: bool,
+    /// Write an MCAP log of the joint targets (and serve it live with `live`).
+    pub log: Option<std::path::PathBuf>,
+    pub live: bool,
 }
 
 /// What a hardware run did.
@@ -91,6 +94,9 @@ pub struct SerialSummary {
     pub teleop: Option<String>,
     /// What `--rt` got.
     pub realtime: Option<String>,
+    /// The log, and the records it could not take in time (dropped, never waited for).
+    pub log_path: Option<String>,
+    pub log_dropped: u64,
 }
 
 impl std::fmt::Display for SerialSummary {
@@ -123,6 +129,9 @@ impl std::fmt::Display for SerialSummary {
         }
         if let Some(r) = &self.realtime {
             write!(f, "\n{r}")?;
+        }
+        if let Some(p) = &self.log_path {
+            write!(f, "\nlog: {p} ({} records dropped)", self.log_dropped)?;
         }
         Ok(())
     }
@@ -269,7 +278,12 @@ pub fn run_serial(mut o: SerialOptions, stop: Arc<AtomicBool>) -> Result<SerialS
             .min(1 << 22),
     );
     let (mut ticks, mut misses, mut reconnects) = (0u64, 0u64, 0u32);
-    // After the vision thread is spawned: it keeps the default policy.
+    // Never blocking the loop: a full channel drops the record (counted).
+    let mut logger = match &o.log {
+        Some(p) => Some(crate::log::Logger::start(p, 4096, false, &o.robot, o.live)?),
+        None => None,
+    };
+    // After the vision and logger threads are spawned: they keep the default policy.
     let realtime = o.rt.then(crate::rt::enter);
     let mut deadline = start;
     let mut last = start;
@@ -390,6 +404,12 @@ pub fn run_serial(mut o: SerialOptions, stop: Arc<AtomicBool>) -> Result<SerialS
             robot.board().resend_all();
             deadline = Instant::now();
         }
+        if let Some(l) = &mut logger {
+            l.log(crate::log::Record::Targets(crate::log::TargetsRecord {
+                time_s: start.elapsed().as_secs_f64(),
+                joints,
+            }));
+        }
         if let Some(g) = used_grab.take()
             && latencies.len() < latencies.capacity()
         {
@@ -422,6 +442,14 @@ pub fn run_serial(mut o: SerialOptions, stop: Arc<AtomicBool>) -> Result<SerialS
         }
     }
     robot.free_all()?;
+    let (log_path, log_dropped) = match logger {
+        Some(l) => {
+            let (p, d) = (l.path().display().to_string(), l.dropped());
+            l.finish()?;
+            (Some(p), d)
+        }
+        None => (None, 0),
+    };
     if let Some(d) = &driver {
         let mut t = teleop_end.unwrap_or_else(|| "ended".into());
         if let (Some(at), Some(why)) = (d.halted_at_s, &d.halt_reason) {
@@ -457,5 +485,7 @@ pub fn run_serial(mut o: SerialOptions, stop: Arc<AtomicBool>) -> Result<SerialS
         mission: mission_state,
         teleop: teleop_end,
         realtime,
+        log_path,
+        log_dropped,
     })
 }

@@ -56,6 +56,15 @@ pub struct Command {
     pub rotation_rad: f64,
 }
 
+/// The joint targets sent to the servos (on the real robot, where there is no ground truth).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, JsonSchema)]
+pub struct TargetsRecord {
+    /// Time since the loop started, s.
+    pub time_s: f64,
+    /// Joint targets, rad (L1 … R3; coxa, femur, tibia).
+    pub joints: [[f64; 3]; 6],
+}
+
 /// What the mission asked and what the gait granted.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize, JsonSchema)]
 pub struct GaitRecord {
@@ -132,6 +141,7 @@ pub enum Record {
     Gait(GaitRecord),
     Vision(VisionRecord),
     Mission(MissionRecord),
+    Targets(TargetsRecord),
 }
 
 /// The loop's end of the logger.
@@ -363,6 +373,11 @@ fn write_log(
         &schema(schemars::schema_for!(RunConfig)),
         "/run/config",
     )?;
+    let targets = channel(
+        "hexapod.TargetsRecord",
+        &schema(schemars::schema_for!(TargetsRecord)),
+        "/joints/targets",
+    )?;
     let input = channel(
         "hexapod.ControllerInput",
         &schema(schemars::schema_for!(ControllerInput)),
@@ -444,6 +459,17 @@ fn write_log(
                             &serde_json::to_vec(&t).unwrap_or_default(),
                         )
                     })
+            }
+            Record::Targets(t) => {
+                leg_transforms(&robot, &t.joints, t.time_s, &mut legs_json);
+                put(&mut w, tf_legs, t.time_s, legs_json.as_bytes()).and_then(|_| {
+                    put(
+                        &mut w,
+                        targets,
+                        t.time_s,
+                        &serde_json::to_vec(&t).unwrap_or_default(),
+                    )
+                })
             }
             Record::Gait(g) => put(
                 &mut w,

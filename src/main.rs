@@ -130,7 +130,8 @@ struct Cli {
     friction: String,
 
     /// Write an MCAP log of the run (Foxglove opens it as is). Default with `--sim`:
-    /// `hexapod-sim.mcap` in the working directory; `--log none` writes none.
+    /// `hexapod-sim.mcap` in the working directory; `--log none` writes none. With `--serial`:
+    /// the joint targets and leg frames, none by default.
     #[arg(long, value_name = "FILE.mcap")]
     log: Option<PathBuf>,
 
@@ -158,8 +159,9 @@ struct Cli {
     #[arg(long)]
     rt: bool,
 
-    /// With --sim: serve the log's topics live over the Foxglove WebSocket protocol on
-    /// 127.0.0.1 (Foxglove: Open connection → Foxglove WebSocket), paced to the wall clock.
+    /// Serve the log's topics live over the Foxglove WebSocket protocol on 127.0.0.1
+    /// (Foxglove: Open connection → Foxglove WebSocket); a simulation is paced to the wall
+    /// clock. With --serial it needs --log.
     #[arg(long)]
     live: bool,
 
@@ -662,6 +664,10 @@ fn serial(cli: &Cli, robot: Robot, port: &str) -> Result<()> {
     {
         anyhow::bail!("--duration: expected a time > 0 s, found {d}");
     }
+    let live = start_live(cli)?;
+    if live && cli.log.is_none() {
+        anyhow::bail!("--live with --serial serves the log's topics: give --log FILE.mcap");
+    }
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let flag = stop.clone();
     // A second Ctrl-C while standing down is ignored: the stand-down finishes.
@@ -680,6 +686,8 @@ fn serial(cli: &Cli, robot: Robot, port: &str) -> Result<()> {
             teleop,
             teleop_ui,
             rt: cli.rt,
+            log: cli.log.clone().filter(|p| p.as_os_str() != "none"),
+            live,
         },
         stop,
     )?;

@@ -464,6 +464,54 @@ fn rt_asks_for_real_time_scheduling_and_never_fails_for_it() {
 }
 
 #[test]
+fn serial_logs_the_joint_targets_and_leg_frames() {
+    let emu = hexapod_driver::emulator::spawn().unwrap();
+    let dir = scratch("hexapodd-serial-log");
+    let log = dir.join("robot.mcap");
+    let out = hexapodd(&[
+        "--serial",
+        &emu.path,
+        "--walk",
+        "0.04,0,0",
+        "--duration",
+        "1",
+        "--quiet",
+        "--log",
+        log.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("(0 records dropped)"), "{stdout}");
+    let bytes = std::fs::read(&log).unwrap();
+    let (mut targets, mut legs) = (0, 0);
+    let mut last = None;
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        match m.channel.topic.as_str() {
+            "/joints/targets" => {
+                targets += 1;
+                let doc: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+                last = Some(doc["joints"].clone());
+            }
+            "/tf/legs" => legs += 1,
+            t => panic!("unexpected topic {t}"),
+        }
+    }
+    // 1 s at 50 Hz, one record per frame sent, and the leg frames with each.
+    assert!((45..=55).contains(&targets), "{targets} targets");
+    assert_eq!(legs, targets);
+    let last = last.unwrap();
+    let legs_logged = last.as_array().unwrap();
+    assert_eq!(legs_logged.len(), 6);
+    assert!(legs_logged.iter().all(|l| l.as_array().unwrap().len() == 3));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn serial_faults_end_in_one_line() {
     use hexapod_driver::emulator::Mode;
     // A board that does not answer.
