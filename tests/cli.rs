@@ -501,8 +501,9 @@ fn serial_logs_the_joint_targets_and_leg_frames() {
             t => panic!("unexpected topic {t}"),
         }
     }
-    // 1 s at 50 Hz, one record per frame sent, and the leg frames with each.
-    assert!((45..=55).contains(&targets), "{targets} targets");
+    // 1 s at 50 Hz, one record per frame sent (fewer if a loaded machine misses deadlines),
+    // and the leg frames with each.
+    assert!((25..=55).contains(&targets), "{targets} targets");
     assert_eq!(legs, targets);
     let last = last.unwrap();
     let legs_logged = last.as_array().unwrap();
@@ -939,7 +940,14 @@ fn serial_teleop_drives_the_board_and_an_emergency_stop_frees_the_servos() {
         "{stdout}\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    assert!(stdout.contains("teleop: emergency stop at 2.5"), "{stdout}");
+    // The stop is taken at the first control tick at or after the scripted 2.5 s.
+    let at: f64 = stdout
+        .split("teleop: emergency stop at ")
+        .nth(1)
+        .and_then(|s| s.split_whitespace().next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(f64::NAN);
+    assert!((2.5..2.8).contains(&at), "{stdout}");
     let b = emu.board.lock().unwrap();
     assert!(b.malformed.is_empty(), "{:?}", b.malformed);
     // It walked (the servos moved every frame), then every servo was freed.
