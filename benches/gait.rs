@@ -26,6 +26,17 @@ fn gait(c: &mut Criterion) {
             black_box(generator.step(black_box(&command(k)), 0.02).expect("tick"));
         })
     });
+    // Walking on under one command (a walk, a teleop stride): the resolution is reused.
+    let mut steady = Generator::new(&robot, &cfg).expect("gait");
+    let forward = GaitCommand::forward(0.05);
+    for _ in 0..200 {
+        steady.step(&forward, 0.02).expect("tick");
+    }
+    c.bench_function("gait/tick_six_legs_steady_command", |b| {
+        b.iter(|| {
+            black_box(steady.step(black_box(&forward), 0.02).expect("tick"));
+        })
+    });
     let geometry = generator.geometry().clone();
     c.bench_function("gait/resolve_feasible", |b| {
         b.iter(|| geometry.resolve(black_box(&command(7)), Solver::Closed))

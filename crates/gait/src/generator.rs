@@ -268,6 +268,8 @@ pub struct Generator {
     body_target: BodyOffset,
     leg_lift: Option<Lift>,
     pending_pattern: Option<Pattern>,
+    /// The last resolution, reused while the ramped command stays the same (steady walking).
+    resolved: Option<(GaitCommand, Limits)>,
     out: GaitOutput,
 }
 
@@ -307,6 +309,7 @@ impl Generator {
             body_target: BodyOffset::ZERO,
             leg_lift: None,
             pending_pattern: None,
+            resolved: None,
             out: GaitOutput {
                 feet,
                 swinging: [false; 6],
@@ -650,7 +653,14 @@ impl Generator {
             },
             rotation,
         };
-        let mut limits = self.geometry.resolve(&ramped, self.solver)?;
+        let mut limits = match self.resolved {
+            Some((c, l)) if c == ramped => l,
+            _ => {
+                let l = self.geometry.resolve(&ramped, self.solver)?;
+                self.resolved = Some((ramped, l));
+                l
+            }
+        };
         limits.requested = requested;
         self.current = limits.granted;
         let g = limits.granted;
