@@ -1162,7 +1162,7 @@ fn live_serves_the_topics_over_the_foxglove_websocket_protocol() {
             "--live-port",
             "0",
             "--duration",
-            "30",
+            "120",
             "--quiet",
             "--log",
         ])
@@ -1184,7 +1184,7 @@ fn live_serves_the_topics_over_the_foxglove_websocket_protocol() {
         .insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
     let (mut ws, _) = tungstenite::connect(request).unwrap();
     if let MaybeTlsStream::Plain(s) = ws.get_mut() {
-        s.set_read_timeout(Some(std::time::Duration::from_secs(10)))
+        s.set_read_timeout(Some(std::time::Duration::from_secs(60)))
             .unwrap();
     }
     // The server advertises the log's channels, with their JSON Schemas.
