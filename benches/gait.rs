@@ -56,36 +56,14 @@ fn gait(c: &mut Criterion) {
 
 /// One cost evaluation: settle 0.5 s, walk 4 s at 0.05 m per step, measure the seed's terms.
 fn cost_evaluation(c: &mut Criterion) {
-    use hexapod_sim::performance::{GaitTick, measure_walk};
-    use hexapod_sim::{Dynamics, SimParams, ThesisModel};
+    use hexapod_sim::gait_optimization::{WalkSpec, measure};
     let robot = Robot::seed();
     let cfg = GaitConfig::default_gait();
+    let walk = WalkSpec::default();
     let mut group = c.benchmark_group("gait");
     group.sample_size(20);
     group.bench_function("cost_evaluation_4s_walk", |b| {
-        b.iter(|| {
-            let mut generator = Generator::new(&robot, &cfg).expect("gait");
-            let q0 = generator.output().joints;
-            let params = SimParams {
-                dt_s: 0.002,
-                ..SimParams::default()
-            };
-            let mut model =
-                ThesisModel::new(robot.clone(), params, robot.standing_pose(), q0).expect("sim");
-            model.run_for(&q0, 0.5).expect("settle");
-            let cmd = GaitCommand::forward(0.05);
-            black_box(
-                measure_walk(&mut model, 0.02, 200, || {
-                    let g = generator.step(&cmd, 0.02).map_err(|e| e.to_string())?;
-                    Ok(GaitTick {
-                        joints: g.joints,
-                        swinging: g.swinging,
-                        moved: g.body_moved,
-                    })
-                })
-                .expect("walk"),
-            )
-        })
+        b.iter(|| black_box(measure(&robot, &cfg, &cfg.swing.heights, &walk).expect("walk")))
     });
     group.finish();
 }

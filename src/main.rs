@@ -772,12 +772,12 @@ fn run(cli: Cli) -> Result<()> {
                 Some(p) => hexapod_gait::GaitConfig::parse(&read(p)?, &p.display().to_string())?,
                 None => hexapod_gait::GaitConfig::default_gait(),
             };
-            let walk = optimize_gait::WalkSpec {
+            let walk = hexapod_sim::gait_optimization::WalkSpec {
                 step_m: stride,
                 walk_s,
                 dt_s: cli.dt.unwrap_or(0.002),
                 control_hz: cli.rate,
-                ..optimize_gait::WalkSpec::default()
+                ..hexapod_sim::gait_optimization::WalkSpec::default()
             };
             for (name, v) in [
                 ("--walk-s", walk_s),

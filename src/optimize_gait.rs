@@ -1,148 +1,14 @@
-//! `hexapodd optimize-gait`: the seed's trajectory optimization (§19). The swing profile's knots
-//! are tuned by Nelder–Mead to minimize the performance function (`hexapod_sim::performance`)
-//! measured on a simulated tripod walk, normalized by a reference walk of the seed's initial
-//! guess (a square wave, 2 cm up for the whole swing). Evaluations run in parallel (rayon): the
-//! simplex's first points and shrinks as batches, and in each iteration the reflection and
-//! expansion together (and both contractions too with four or more threads).
+//! `hexapodd optimize-gait`: the seed's trajectory optimization (§19,
+//! `hexapod_sim::gait_optimization`) with a progress bar, and the optimized profile written as
+//! gait settings the generator reads.
 
 use std::path::Path;
-use std::time::Instant;
 
 use anyhow::{Context, Result};
-use hexapod_gait::optimize::NelderMead;
-use hexapod_gait::{GaitConfig, Generator, SwingProfile};
-use hexapod_kinematics::{GaitCommand, Robot};
-use hexapod_sim::performance::{GaitTick, Terms, WalkMeasure, measure_walk, smoothness};
-use hexapod_sim::{Dynamics, SimParams, ThesisModel};
-use rayon::prelude::*;
-use serde::Serialize;
-
-/// The walk each evaluation simulates.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct WalkSpec {
-    /// Stride, m per step (0.05: the seed's 0.10 m per tripod cycle).
-    pub step_m: f64,
-    /// Standing before the walk (not measured), s, and the walk, s.
-    pub settle_s: f64,
-    pub walk_s: f64,
-    /// Simulator step, s (the thesis model), and control rate, Hz.
-    pub dt_s: f64,
-    pub control_hz: f64,
-}
-
-impl Default for WalkSpec {
-    fn default() -> Self {
-        Self {
-            step_m: 0.05,
-            settle_s: 0.5,
-            walk_s: 4.0,
-            dt_s: 0.002,
-            control_hz: 50.0,
-        }
-    }
-}
-
-/// Walk the thesis model with the gait's swing profile set to `heights` (m above the ground).
-pub fn measure(
-    robot: &Robot,
-    gait: &GaitConfig,
-    heights: &[f64],
-    w: &WalkSpec,
-) -> Result<WalkMeasure> {
-    let mut cfg = gait.clone();
-    cfg.swing = SwingProfile {
-        heights: heights.to_vec(),
-    };
-    cfg.validate("the swing profile")?;
-    let mut generator = Generator::new(robot, &cfg)?;
-    let q0 = generator.output().joints;
-    let params = SimParams {
-        dt_s: w.dt_s,
-        ..SimParams::default()
-    };
-    let mut model = ThesisModel::new(robot.clone(), params, robot.standing_pose(), q0)?;
-    model.run_for(&q0, w.settle_s)?;
-    let period = 1.0 / w.control_hz;
-    let cmd = GaitCommand::forward(w.step_m);
-    let ticks = (w.walk_s / period).round() as usize;
-    let mut m = measure_walk(&mut model, period, ticks, || {
-        let g = generator.step(&cmd, period).map_err(|e| e.to_string())?;
-        Ok(GaitTick {
-            joints: g.joints,
-            swinging: g.swinging,
-            moved: g.body_moved,
-        })
-    })?;
-    m.terms.smoothness = smoothness(heights);
-    Ok(m)
-}
-
-/// What an optimization did.
-#[derive(Debug, Clone, Serialize)]
-pub struct Report {
-    pub walk: WalkSpec,
-    /// The weights k (eqs. 19.12–19.18) from the reference walk.
-    pub weights: Terms,
-    pub reference_heights_m: Vec<f64>,
-    pub reference: WalkMeasure,
-    pub reference_weighted: Terms,
-    /// The seed's optimized profile (eq. 19.20) on this walk, for comparison.
-    pub seed_heights_m: Vec<f64>,
-    pub seed: WalkMeasure,
-    pub seed_weighted: Terms,
-    pub heights_m: Vec<f64>,
-    pub optimized: WalkMeasure,
-    pub optimized_weighted: Terms,
-    pub evaluations: usize,
-    pub iterations: usize,
-    pub threads: usize,
-    pub wall_time_s: f64,
-}
-
-impl std::fmt::Display for Report {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        writeln!(
-            f,
-            "{:<20} {:>10} {:>10} {:>10}",
-            "term", "reference", "optimized", "seed §19"
-        )?;
-        let (a, b, c) = (
-            self.reference_weighted.to_array(),
-            self.optimized_weighted.to_array(),
-            self.seed_weighted.to_array(),
-        );
-        for (i, name) in Terms::NAMES.iter().enumerate() {
-            writeln!(f, "{name:<20} {:>10.4} {:>10.4} {:>10.4}", a[i], b[i], c[i])?;
-        }
-        writeln!(
-            f,
-            "{:<20} {:>10.4} {:>10.4} {:>10.4}",
-            "total",
-            self.reference_weighted.total(),
-            self.optimized_weighted.total(),
-            self.seed_weighted.total()
-        )?;
-        let fmt = |h: &[f64]| {
-            h.iter()
-                .map(|v| format!("{v:.4}"))
-                .collect::<Vec<_>>()
-                .join(", ")
-        };
-        writeln!(
-            f,
-            "swing heights [{}] m (from [{}] m); minimum ZMP margin {:.4} m (reference {:.4} m)",
-            fmt(&self.heights_m),
-            fmt(&self.reference_heights_m),
-            self.optimized.zmp_margin_min_m,
-            self.reference.zmp_margin_min_m
-        )?;
-        write!(
-            f,
-            "{} evaluations ({} iterations) in {:.1} s on {} threads",
-            self.evaluations, self.iterations, self.wall_time_s, self.threads
-        )
-    }
-}
+use hexapod_gait::{GaitConfig, SwingProfile};
+use hexapod_kinematics::Robot;
+use hexapod_sim::gait_optimization::{self as opt, Report, WalkSpec};
+use hexapod_sim::performance::Terms;
 
 /// Settings of one optimization.
 pub struct OptimizeOptions<'a> {
@@ -153,19 +19,8 @@ pub struct OptimizeOptions<'a> {
     pub progress: bool,
 }
 
-/// Run the optimization from the seed's square wave.
+/// Run the optimization from the seed's square wave, with a progress bar on the terminal.
 pub fn optimize(o: &OptimizeOptions) -> Result<Report> {
-    let wall = Instant::now();
-    let n = o.gait.swing.heights.len().max(1);
-    let start = SwingProfile::square(n, 0.02).heights;
-    let reference =
-        measure(o.robot, o.gait, &start, &o.walk).context("the reference walk (square wave)")?;
-    let k = Terms::weights_for(&reference.terms);
-    let cost = |x: &Vec<f64>| {
-        measure(o.robot, o.gait, x, &o.walk)
-            .map(|m| m.terms.weighted(&k).total())
-            .unwrap_or(f64::INFINITY)
-    };
     let bar = if o.progress {
         indicatif::ProgressBar::new(o.max_evals as u64)
     } else {
@@ -178,51 +33,12 @@ pub fn optimize(o: &OptimizeOptions) -> Result<Report> {
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
         .progress_chars("=> "),
     );
-    let threads = rayon::current_num_threads();
-    let speculate = match threads {
-        0 | 1 => 1,
-        2 | 3 => 2,
-        _ => 4,
-    };
-    let nm = NelderMead {
-        initial_step: 0.005,
-        f_tol: 1e-6,
-        x_tol: 1e-5,
-        max_evals: o.max_evals,
-    };
-    let mut best = f64::INFINITY;
-    let m = nm.minimize_batch(
-        |xs: &[Vec<f64>], out: &mut Vec<f64>| {
-            let costs: Vec<f64> = xs.par_iter().map(cost).collect();
-            best = costs.iter().copied().fold(best, f64::min);
-            out.extend(costs);
-            bar.inc(xs.len() as u64);
-            bar.set_message(format!("best {best:.4}"));
-        },
-        &start,
-        speculate,
-    );
+    let r = opt::optimize(o.robot, o.gait, &o.walk, o.max_evals, |done, best| {
+        bar.set_position(done as u64);
+        bar.set_message(format!("best {best:.4}"));
+    });
     bar.finish_and_clear();
-    let optimized = measure(o.robot, o.gait, &m.x, &o.walk).context("the optimized walk")?;
-    let seed_heights = SwingProfile::default().heights;
-    let seed = measure(o.robot, o.gait, &seed_heights, &o.walk).context("the seed's profile")?;
-    Ok(Report {
-        walk: o.walk,
-        weights: k,
-        reference_heights_m: start,
-        reference_weighted: reference.terms.weighted(&k),
-        reference,
-        seed_weighted: seed.terms.weighted(&k),
-        seed_heights_m: seed_heights,
-        seed,
-        heights_m: m.x,
-        optimized_weighted: optimized.terms.weighted(&k),
-        optimized,
-        evaluations: m.evals,
-        iterations: m.iterations,
-        threads,
-        wall_time_s: wall.elapsed().as_secs_f64(),
-    })
+    Ok(r?)
 }
 
 /// The gait settings with the optimized profile, as TOML the generator reads (`--gait FILE`).
@@ -262,44 +78,25 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_optimized_profile_beats_the_reference_and_stays_stable() {
+    fn the_written_profile_reads_back_and_walks_as_measured() {
         let robot = Robot::seed();
         let gait = GaitConfig::default_gait();
-        let walk = WalkSpec::default();
+        let walk = WalkSpec {
+            walk_s: 2.0,
+            ..WalkSpec::default()
+        };
         let o = OptimizeOptions {
             robot: &robot,
             gait: &gait,
             walk,
-            max_evals: 400,
+            max_evals: 40,
             progress: false,
         };
         let r = optimize(&o).unwrap();
-        // The reference is normalized to 1 per term but stability (its weight is 1: the square
-        // wave tips for a moment at each lift-off here).
-        let reference = r.reference_weighted.to_array();
-        assert_eq!(reference[0], r.reference.terms.stability);
-        for v in &reference[1..] {
-            assert!((v - 1.0).abs() < 1e-9 || *v == 0.0, "{reference:?}");
-        }
-        assert!(
-            r.optimized_weighted.total() < r.reference_weighted.total() - 0.05,
-            "{r}"
-        );
-        assert_eq!(r.optimized.terms.stability, 0.0, "{r}");
-        assert!(r.optimized.zmp_margin_min_m > 0.0, "{r}");
-        // The profile it writes reads back as gait settings with those heights, and walks.
         let text = gait_toml(&gait, &r).unwrap();
         let back = GaitConfig::parse(&text, "optimized.toml").unwrap();
         assert_eq!(back.swing.heights, r.heights_m);
-        let again = measure(&robot, &back, &back.swing.heights, &walk).unwrap();
-        assert_eq!(again, r.optimized, "the evaluation is deterministic");
-    }
-
-    #[test]
-    fn a_profile_below_the_ground_is_an_error_not_a_walk() {
-        let robot = Robot::seed();
-        let gait = GaitConfig::default_gait();
-        let e = measure(&robot, &gait, &[0.02, -0.01], &WalkSpec::default()).unwrap_err();
-        assert!(e.to_string().contains("swing"), "{e}");
+        let again = opt::measure(&robot, &back, &back.swing.heights, &walk).unwrap();
+        assert_eq!(again, r.optimized);
     }
 }

@@ -27,6 +27,7 @@
 
 pub mod camera;
 pub mod contact;
+pub mod gait_optimization;
 pub mod model;
 pub mod performance;
 pub mod rapier;
