@@ -35,4 +35,5 @@ rm -rf target/wheels
 (cd python && "../$venv/bin/maturin" build --quiet -i "../$venv/bin/python" -o ../target/wheels)
 "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --force-reinstall \
     --no-deps target/wheels/hexapod-*.whl
-HEXAPOD_TEST_LOG="$PWD/$log" "$venv/bin/python" -m pytest -q python/tests
+HEXAPOD_TEST_LOG="$PWD/$log" HEXAPOD_TEST_SUMMARY="$PWD/target/test-mission.json" \
+    "$venv/bin/python" -m pytest -q python/tests

@@ -1,19 +1,9 @@
 //! `hexapodd`: the hexapod controller binary. It composes the workspace's crates; no
 //! algorithm lives here.
 
-mod calibrate;
-mod controller;
-mod hardware;
-mod log;
-mod optimize_gait;
-mod perception;
-mod plot;
-mod replay;
-mod rt;
-mod run;
-mod teleop;
-mod teleop_input;
-mod teleop_run;
+use hexapodd::{
+    calibrate, hardware, log, optimize_gait, plot, replay, run, teleop_input, teleop_run,
+};
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -448,17 +438,9 @@ fn mission_inputs(cli: &Cli) -> Result<MissionInputs> {
         course_toml,
         gait,
         gait_toml,
-        goals: goal_names.iter().map(|s| parse_goal(s)).collect(),
+        goals: goal_names.iter().map(|s| run::parse_goal(s)).collect(),
         goal_names,
     })
-}
-
-/// A goal: a node id, or else an edge name.
-fn parse_goal(s: &str) -> hexapod_nav::Goal {
-    match s.parse::<u32>() {
-        Ok(n) => hexapod_nav::Goal::Node(n),
-        Err(_) => hexapod_nav::Goal::Edge(s.to_owned()),
-    }
 }
 
 /// The teleop input: the script, or the terminal (and gamepad).

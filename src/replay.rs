@@ -95,7 +95,11 @@ pub fn replay(path: &Path) -> Result<Replay> {
     let robot = Robot::from_config(&rcfg, "the log's robot")?;
     let course = hexapod_nav::Course::parse(&config.course_toml, "the log's course")?;
     let gait = hexapod_gait::GaitConfig::parse(&config.gait_toml, "the log's gait")?;
-    let goals = config.goals.iter().map(|g| crate::parse_goal(g)).collect();
+    let goals = config
+        .goals
+        .iter()
+        .map(|g| crate::run::parse_goal(g))
+        .collect();
     let cam = crate::run::sim_camera()?;
     let mut c = Controller::new(
         &robot,

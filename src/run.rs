@@ -495,3 +495,11 @@ fn describe(status: &MissionStatus, course: &Course) -> String {
         MissionStatus::Stopped(r) => format!("stopped: {r}"),
     }
 }
+
+/// A goal: a node id, or else an edge name.
+pub fn parse_goal(s: &str) -> hexapod_nav::Goal {
+    match s.parse::<u32>() {
+        Ok(n) => hexapod_nav::Goal::Node(n),
+        Err(_) => hexapod_nav::Goal::Edge(s.to_owned()),
+    }
+}

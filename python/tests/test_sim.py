@@ -1,0 +1,78 @@
+"""The simulator from Python: statics at rest, walking on both models, the full mission and
+its log read back message for message."""
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import hexapod
+from hexapod import sim
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_simulated_walk_moves_forward_and_carries_its_weight():
+    standing = sim.walk(0.0, 0.0, 0.0, duration=1.0, sim_dt=0.002)
+    # At rest the feet carry the weight (statics: the sum of vertical contact forces is m g).
+    fz = standing["foot_forces"][-10:, :, 2].sum(axis=1)
+    np.testing.assert_allclose(fz, standing["mass"] * 9.81, rtol=0.02)
+    w = sim.walk(0.05, 0.0, 0.0, duration=6.0, sim_dt=0.002, stick_slip=True)
+    assert w["position"].shape == (300, 3) and w["joints"].shape == (300, 6, 3)
+    assert w["in_contact"].dtype == np.bool_
+    # Forward at most the commanded 0.10 m/s, and at least half of it after the ramp.
+    dx = w["position"][-1, 0] - w["position"][0, 0]
+    assert 0.25 < dx < 0.6, dx
+    assert np.nanmin(w["zmp_margin"][50:]) > -0.05
+
+
+def test_the_rigid_body_model_walks_too():
+    w = sim.walk(0.05, 0.0, 0.0, duration=4.0, model="rapier")
+    dx = w["position"][-1, 0] - w["position"][0, 0]
+    assert 0.1 < dx < 0.45, dx
+    # Statics: standing, the feet carry the weight.
+    rest = sim.walk(0.0, 0.0, 0.0, duration=2.5, model="rapier")
+    fz = rest["foot_forces"][-10:, :, 2].sum(axis=1)
+    assert fz.mean() == pytest.approx(rest["mass"] * 9.81, rel=0.01)
+    with pytest.raises(ValueError, match="model"):
+        sim.walk(0.05, 0.0, 0.0, duration=1.0, model="bullet")
+
+
+def test_the_mission_reaches_its_goal_and_its_log_reads_back(tmp_path):
+    course = (ROOT / "config" / "test_course.toml").read_text()
+    log = tmp_path / "mission.mcap"
+    r = sim.mission(goals=[1], course_toml=course, sim_dt=0.002, duration=120.0,
+                    log_path=str(log))
+    s = r["summary"]
+    assert s["finished"] and s["goals_reached"] == 1 == s["goals_total"]
+    assert s["tape_distance_max_m"] < 0.1 and s["log_dropped"] == 0
+    # Every message the Rust writer counted is read back by the Python reader.
+    topics = r["log"]
+    assert sum(len(t["log_time"]) for t in topics.values()) == s["log_messages"]
+    truth = topics["/sim/truth"]
+    ticks = round(s["sim_time_s"] * 50)
+    assert abs(len(truth["log_time"]) - ticks) <= 1
+    assert truth["position"].shape == (len(truth["log_time"]), 3)
+    assert np.all(np.diff(truth["time_s"]) > 0)
+    # The body ends near node 1 of the test course.
+    end = truth["position"][-1, :2]
+    xy = dict(zip(hexapod.nav.course(course)["nodes"]["id"],
+                  hexapod.nav.course(course)["nodes"]["xy"]))
+    assert np.linalg.norm(end - xy[1]) < 0.3
+    with pytest.raises(ValueError, match="start node"):
+        sim.mission(goals=[1], start=42, course_toml=course, duration=1.0)
+
+
+@pytest.mark.skipif("HEXAPOD_TEST_LOG" not in os.environ, reason="no log given")
+def test_a_log_of_hexapodd_reads_into_arrays():
+    topics = hexapod.log.read(os.environ["HEXAPOD_TEST_LOG"])
+    truth = topics["/sim/truth"]
+    assert truth["position"].shape[1] == 3
+    assert np.all(np.diff(truth["time_s"]) > 0)
+    assert "/tf" in topics and "/gait/command" in topics
+    summary = os.environ.get("HEXAPOD_TEST_SUMMARY")
+    if summary:
+        import json
+        s = json.loads(Path(summary).read_text())
+        assert sum(len(t["log_time"]) for t in topics.values()) == s["log_messages"]
