@@ -46,6 +46,17 @@ pub struct Truth {
     pub tape_distance_m: f64,
     /// Joint angles, rad (L1 … R3; coxa, femur, tibia).
     pub joints: [[f64; 3]; 6],
+    /// Joint torques, N m (L1 … R3; coxa, femur, tibia).
+    pub torques: [[f64; 3]; 6],
+    /// Contact force on each foot, N (world frame; zero in the air).
+    pub foot_forces: [[f64; 3]; 6],
+}
+
+impl Truth {
+    /// Foot forces as arrays.
+    pub fn forces(f: &[hexapod_kinematics::nalgebra::Vector3<f64>; 6]) -> [[f64; 3]; 6] {
+        f.map(|v| [v.x, v.y, v.z])
+    }
 }
 
 /// A gait command (v per step, φ, θ per step; m and rad).
@@ -132,8 +143,10 @@ pub struct Seen {
     pub crossroad: bool,
 }
 
-/// One record from the loop.
+/// One record from the loop. Records travel by value through the bounded channel: boxing the
+/// large ones would allocate in the control loop.
 #[derive(Debug, Clone)]
+#[allow(clippy::large_enum_variant)]
 pub enum Record {
     Config(Box<RunConfig>),
     Input(ControllerInput),

@@ -377,6 +377,8 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
                 in_contact: s.in_contact,
                 tape_distance_m: if tape_d.is_finite() { tape_d } else { -1.0 },
                 joints: s.joint_angles,
+                torques: s.joint_torques,
+                foot_forces: mcap_log::Truth::forces(&s.foot_forces),
             }));
             let (state, goal, edge, command) = match &out.status {
                 MissionStatus::Running {

@@ -408,6 +408,8 @@ pub fn simulate(o: TeleopSimOptions) -> Result<TeleopSummary> {
                 in_contact: s.in_contact,
                 tape_distance_m: -1.0,
                 joints: s.joint_angles,
+                torques: s.joint_torques,
+                foot_forces: mcap_log::Truth::forces(&s.foot_forces),
             }));
             let lim = &driver.gait.output().limits;
             let c = |c: &hexapod_kinematics::GaitCommand| mcap_log::Command {

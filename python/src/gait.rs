@@ -5,15 +5,15 @@ use hexapod_gait::{GaitConfig, Generator, Solver, SwingProfile, constraints::ext
 use hexapod_kinematics::GaitCommand;
 use hexapod_sim::gait_optimization::{self as opt, WalkSpec};
 use numpy::ndarray::{Array1, Array2, Array3};
-use numpy::{IntoPyArray, PyArray1};
+use numpy::{IntoPyArray, PyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::{err, finite, robot};
+use crate::{err, finite, robot, rows};
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(walk, m)?)?;
+    m.add_function(wrap_pyfunction!(follow, m)?)?;
     m.add_function(wrap_pyfunction!(resolve, m)?)?;
     m.add_function(wrap_pyfunction!(profile, m)?)?;
     m.add_function(wrap_pyfunction!(measure_profile, m)?)?;
@@ -28,33 +28,24 @@ fn gait_config(toml: Option<&str>) -> PyResult<GaitConfig> {
     }
 }
 
-/// Run the gait generator under a constant command for `duration` s at `dt`: time (N), foot
-/// targets (N×6×3, body frame, m), joint targets (N×6×3, rad), swinging flags (N×6),
-/// the phase in the cycle (N).
+/// Run the gait generator from standing through a command per control tick (N×3: v m per
+/// step, φ rad, θ rad per step) at `dt` s: time (N), foot targets (N×6×3, body frame, m),
+/// joint targets (N×6×3, rad), swinging flags (N×6), the phase in the cycle (N), the granted
+/// commands (N×3) and whether each was limited (N).
 #[pyfunction]
-#[pyo3(signature = (step_length, direction, rotation, duration, dt=0.02, gait_toml=None, robot_toml=None))]
-#[allow(clippy::too_many_arguments)]
-fn walk<'py>(
+#[pyo3(signature = (commands, dt=0.02, gait_toml=None, robot_toml=None))]
+fn follow<'py>(
     py: Python<'py>,
-    step_length: f64,
-    direction: f64,
-    rotation: f64,
-    duration: f64,
+    commands: PyReadonlyArray2<'py, f64>,
     dt: f64,
     gait_toml: Option<&str>,
     robot_toml: Option<&str>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let r = robot(robot_toml)?;
     let cfg = gait_config(gait_toml)?;
-    if !(duration.is_finite() && duration >= 0.0 && dt.is_finite() && dt > 0.0) {
-        return Err(PyValueError::new_err("duration must be ≥ 0 s and dt > 0 s"));
-    }
-    let n = (duration / dt).round() as usize;
-    let cmd = GaitCommand {
-        step_length,
-        direction,
-        rotation,
-    };
+    finite("dt", dt, true)?;
+    let cmds = rows::<3>(&commands, "commands")?;
+    let n = cmds.len();
     let result = py.detach(|| -> Result<_, String> {
         let mut g = Generator::new(&r, &cfg).map_err(|e| e.to_string())?;
         let mut t = Array1::zeros(n);
@@ -62,8 +53,15 @@ fn walk<'py>(
         let mut joints = Array3::zeros((n, 6, 3));
         let mut swinging = Array2::from_elem((n, 6), false);
         let mut phase = Array1::zeros(n);
-        for k in 0..n {
-            let o = g.step(&cmd, dt).map_err(|e| e.to_string())?;
+        let mut granted = Array2::zeros((n, 3));
+        let mut limited = Array1::from_elem(n, false);
+        for (k, c) in cmds.iter().enumerate() {
+            let cmd = GaitCommand {
+                step_length: c[0],
+                direction: c[1],
+                rotation: c[2],
+            };
+            let o = g.step(&cmd, dt).map_err(|e| format!("tick {k}: {e}"))?;
             t[k] = (k + 1) as f64 * dt;
             for l in 0..6 {
                 for j in 0..3 {
@@ -73,16 +71,23 @@ fn walk<'py>(
                 swinging[(k, l)] = o.swinging[l];
             }
             phase[k] = o.phase;
+            let gr = o.limits.granted;
+            granted[(k, 0)] = gr.step_length;
+            granted[(k, 1)] = gr.direction;
+            granted[(k, 2)] = gr.rotation;
+            limited[k] = o.limits.limited();
         }
-        Ok((t, feet, joints, swinging, phase))
+        Ok((t, feet, joints, swinging, phase, granted, limited))
     });
-    let (t, feet, joints, swinging, phase) = result.map_err(err)?;
+    let (t, feet, joints, swinging, phase, granted, limited) = result.map_err(err)?;
     let d = PyDict::new(py);
     d.set_item("t", t.into_pyarray(py))?;
     d.set_item("feet", feet.into_pyarray(py))?;
     d.set_item("joints", joints.into_pyarray(py))?;
     d.set_item("swinging", swinging.into_pyarray(py))?;
     d.set_item("phase", phase.into_pyarray(py))?;
+    d.set_item("granted", granted.into_pyarray(py))?;
+    d.set_item("limited", limited.into_pyarray(py))?;
     Ok(d)
 }
 

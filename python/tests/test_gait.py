@@ -60,3 +60,19 @@ def test_optimizer_reports_each_term_and_improves_on_the_square_wave():
         assert m["terms"][t] == pytest.approx(r["raw"]["optimized"][t], rel=1e-12)
     with pytest.raises(ValueError, match="walk_s"):
         gait.optimize(walk_s=-1.0)
+
+
+def test_a_command_schedule_reverses_without_a_jump():
+    # Forward for 2 s, then backward: the joint targets stay continuous (no step larger than
+    # a servo follows in one tick at its no-load speed, the seed's 7.1574 rad/s, eq. 7.10).
+    n = 200
+    commands = np.zeros((n, 3))
+    commands[:100, 0] = 0.05
+    commands[100:, 0] = 0.05
+    commands[100:, 1] = np.pi
+    w = gait.follow(commands, dt=0.02)
+    assert w["granted"].shape == (n, 3) and w["limited"].shape == (n,)
+    dq = np.abs(np.diff(w["joints"], axis=0)).max()
+    assert dq <= 7.1574 * 0.02, dq
+    with pytest.raises(ValueError, match="row 3 is not finite"):
+        gait.follow([[0.05, 0, 0]] * 3 + [[np.nan, 0, 0]])

@@ -50,10 +50,20 @@ def test_the_mission_reaches_its_goal_and_its_log_reads_back(tmp_path):
     # Every message the Rust writer counted is read back by the Python reader.
     topics = r["log"]
     assert sum(len(t["log_time"]) for t in topics.values()) == s["log_messages"]
+    # Per topic: one record per control tick (50 Hz), one per camera frame, one configuration.
     truth = topics["/sim/truth"]
-    ticks = round(s["sim_time_s"] * 50)
-    assert abs(len(truth["log_time"]) - ticks) <= 1
-    assert truth["position"].shape == (len(truth["log_time"]), 3)
+    ticks = len(truth["log_time"])
+    assert abs(ticks - s["sim_time_s"] * 50) <= 1
+    for topic in ("/gait/command", "/controller/input", "/tf", "/tf/legs"):
+        assert len(topics[topic]["log_time"]) == ticks, topic
+    assert len(topics["/vision/goals"]["log_time"]) == s["frames"]
+    assert len(topics["/run/config"]["log_time"]) == 1
+    assert truth["position"].shape == (ticks, 3)
+    assert truth["joints"].shape == (ticks, 6, 3) and truth["torques"].shape == (ticks, 6, 3)
+    assert truth["foot_forces"].shape == (ticks, 6, 3)
+    # A foot in the air carries no force; a foot down carries some.
+    loaded = np.linalg.norm(truth["foot_forces"], axis=2) > 0
+    assert (loaded == truth["in_contact"].astype(bool)).all()
     assert np.all(np.diff(truth["time_s"]) > 0)
     # The body ends near node 1 of the test course.
     end = truth["position"][-1, :2]

@@ -22,10 +22,30 @@ def walk(step_length: float, direction: float, rotation: float, duration: float,
          robot_toml: Optional[str] = None) -> dict:
     """Run the generator under a constant command from standing for ``duration`` s.
 
-    Returns ``t`` (N), ``feet`` (N×6×3 m, body frame), ``joints`` (N×6×3 rad), ``swinging``
-    (N×6 bool) and ``phase`` (N, in [0, 1)).
+    Returns what :func:`follow` returns.
     """
-    return _core.walk(step_length, direction, rotation, duration, dt, gait_toml, robot_toml)
+    if not (np.isfinite(duration) and duration >= 0):
+        raise ValueError(f"duration: expected a time ≥ 0 s, found {duration}")
+    if not (np.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt: expected a value > 0, found {dt}")
+    n = int(round(duration / dt))
+    commands = np.tile([step_length, direction, rotation], (n, 1)).astype(np.float64)
+    return follow(commands, dt, gait_toml, robot_toml)
+
+
+def follow(commands, dt: float = 0.02, gait_toml: Optional[str] = None,
+           robot_toml: Optional[str] = None) -> dict:
+    """Run the generator from standing through one command per tick (N×3: v, φ, θ) at ``dt``.
+
+    Returns ``t`` (N), ``feet`` (N×6×3 m, body frame), ``joints`` (N×6×3 rad), ``swinging``
+    (N×6 bool), ``phase`` (N, in [0, 1)), ``granted`` (N×3, the commands after the
+    constraints and the ramp) and ``limited`` (N bool).
+    """
+    c = np.asarray(commands)
+    if c.dtype.kind not in "fiu":
+        raise TypeError(f"commands: expected a numeric array, found dtype {c.dtype}")
+    c = np.ascontiguousarray(c.reshape(-1, 3) if c.size else np.zeros((0, 3)), dtype=np.float64)
+    return _core.follow(c, dt, gait_toml, robot_toml)
 
 
 def resolve(step_length: float, direction: float, rotation: float, numeric: bool = False,
