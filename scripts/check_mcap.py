@@ -1,6 +1,8 @@
 #!/usr/bin/env python3
 """Check an MCAP log written by hexapodd: it reads back with the `mcap` package with CRCs
-validated, every channel has a JSON Schema, and every JSON message is valid against it.
+validated, every JSON channel has a JSON Schema and every JSON message is valid against it,
+and every protobuf channel has a protobuf schema (a FileDescriptorSet) its messages decode
+with (the `protobuf` package).
 
     python3 scripts/check_mcap.py LOG.mcap [--expect-topic /tf ...]
 
@@ -11,6 +13,17 @@ import sys
 
 import jsonschema
 from mcap.reader import make_reader
+
+
+def protobuf_class(schema):
+    """The message class of a protobuf schema (a FileDescriptorSet named by its full type)."""
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+    fds = descriptor_pb2.FileDescriptorSet.FromString(schema.data)
+    pool = descriptor_pool.DescriptorPool()
+    for fd in fds.file:
+        pool.Add(fd)
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName(schema.name))
 
 
 def main(argv):
@@ -24,11 +37,30 @@ def main(argv):
     with open(path, "rb") as f:
         reader = make_reader(f, validate_crcs=True)
         for schema, channel, message in reader.iter_messages():
+            if channel.message_encoding == "protobuf":
+                if schema is None or schema.encoding != "protobuf" or not schema.data:
+                    print(f"{path}: channel {channel.topic} has no protobuf schema",
+                          file=sys.stderr)
+                    return 1
+                cls = validators.get(("pb", schema.id))
+                if cls is None:
+                    cls = protobuf_class(schema)
+                    validators[("pb", schema.id)] = cls
+                m = cls()
+                try:
+                    m.ParseFromString(message.data)
+                except Exception as e:  # noqa: BLE001 - any decode failure is the finding
+                    print(f"{path}: {channel.topic} at {message.log_time} ns: {e}",
+                          file=sys.stderr)
+                    return 1
+                counts[channel.topic] = counts.get(channel.topic, 0) + 1
+                continue
             if schema is None or schema.encoding != "jsonschema":
                 print(f"{path}: channel {channel.topic} has no JSON Schema", file=sys.stderr)
                 return 1
             if channel.message_encoding != "json":
-                print(f"{path}: channel {channel.topic} is not JSON", file=sys.stderr)
+                print(f"{path}: channel {channel.topic} is neither JSON nor protobuf",
+                      file=sys.stderr)
                 return 1
             v = validators.get(schema.id)
             if v is None:

@@ -22,13 +22,14 @@ if [ ! -x "$venv/bin/python" ]; then
     python3 -m venv "$venv"
 fi
 "$venv/bin/python" -m pip install --quiet --disable-pip-version-check \
-    mcap jsonschema numpy pytest "maturin>=1.16,<2" nbclient nbformat ipykernel matplotlib
+    mcap jsonschema numpy pytest "maturin>=1.16,<2" nbclient nbformat ipykernel matplotlib protobuf
 log=target/test-mission.mcap
 cargo run --locked --quiet -- --sim --course config/test_course.toml --goals 1 --dt 0.002 \
     --quiet --log "$log" --summary target/test-mission.json
 "$venv/bin/python" scripts/check_mcap.py "$log" --expect-topic /tf --expect-topic /sim/truth \
     --expect-topic /gait/command --expect-topic /vision/goals --expect-topic /mission/status \
-    --expect-topic /tf/legs
+    --expect-topic /tf/legs --expect-topic /scene/course --expect-topic /scene/robot \
+    --expect-topic /camera/image --expect-topic /camera/annotations --expect-topic /log
 
 # The Python package: built with maturin for the test interpreter, installed, tested.
 rm -rf target/wheels

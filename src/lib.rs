@@ -13,6 +13,7 @@ pub mod plot;
 pub mod replay;
 pub mod rt;
 pub mod run;
+pub mod scene;
 pub mod teleop;
 pub mod teleop_input;
 pub mod teleop_run;

@@ -9,20 +9,31 @@
 //! - `/vision/goals`: the detected goal points, image px and floor m;
 //! - `/mission/status`: goal, edge and command indices and the state;
 //! - `/run/config` (once) and `/controller/input` (every tick): what the controller was given,
-//!   so `hexapodd replay` can run it again and compare its outputs bit for bit.
+//!   so `hexapodd replay` can run it again and compare its outputs bit for bit;
+//! - `/scene/course` and `/scene/robot` (once, `foxglove.SceneUpdate`): the tape and nodes, and
+//!   the robot's links as primitives locked to the frames `/tf` and `/tf/legs` move;
+//! - `/camera/image` (`foxglove.CompressedImage`, JPEG, at `--image-hz`) and
+//!   `/camera/annotations` (`foxglove.ImageAnnotations`, every frame): what the camera saw and
+//!   the goal points vision found in it;
+//! - `/log` (`foxglove.Log`): the mission's events.
 //!
-//! Every channel carries a JSON Schema: Foxglove's published one for `foxglove.FrameTransform`,
-//! generated from the Rust types (schemars) for the project's own topics.
+//! The JSON channels carry a JSON Schema: Foxglove's published one for
+//! `foxglove.FrameTransform`, generated from the Rust types (schemars) for the project's own
+//! topics. The scene, image, annotation and log channels are protobuf, with the `foxglove`
+//! crate's schemas (file descriptor sets).
 
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 use std::thread::JoinHandle;
 
 use anyhow::{Context, Result};
-use hexapod_kinematics::Robot;
+use foxglove::Encode;
+use hexapod_kinematics::{ImageFrame, Robot};
+use hexapod_nav::Course;
 use schemars::JsonSchema;
 use serde::Serialize;
 
@@ -155,7 +166,14 @@ pub enum Record {
     Vision(VisionRecord),
     Mission(MissionRecord),
     Targets(TargetsRecord),
+    /// The course, once at the start (drawn as `/scene/course`).
+    Scene(Arc<Course>),
+    /// A camera frame from the logger's pool (see [`Logger::log_image`]).
+    Image(Box<ImageFrame>),
 }
+
+/// Camera frames cycling between the loop and the logger thread.
+const IMAGE_SLOTS: usize = 4;
 
 /// The loop's end of the logger.
 pub struct Logger {
@@ -164,6 +182,10 @@ pub struct Logger {
     dropped: u64,
     path: PathBuf,
     blocking: bool,
+    /// Frames the logger has handed back, ready to be filled.
+    free_images: Receiver<Box<ImageFrame>>,
+    image_period_s: f64,
+    next_image_s: f64,
 }
 
 /// Foxglove's `foxglove.FrameTransforms` (a list of transforms), built around the single one.
@@ -247,11 +269,15 @@ impl Logger {
         let file = File::create(path)
             .with_context(|| format!("{}: cannot create the log", path.display()))?;
         let (tx, rx) = sync_channel(capacity);
+        let (free_tx, free_images) = sync_channel(IMAGE_SLOTS);
+        for _ in 0..IMAGE_SLOTS {
+            let _ = free_tx.try_send(Box::default());
+        }
         let shown = path.display().to_string();
         let robot = robot.clone();
         let thread = std::thread::Builder::new()
             .name("mcap-logger".into())
-            .spawn(move || write_log(BufWriter::new(file), rx, shown, robot, live))
+            .spawn(move || write_log(BufWriter::new(file), rx, free_tx, shown, robot, live))
             .context("starting the logger thread")?;
         Ok(Self {
             tx: Some(tx),
@@ -259,7 +285,45 @@ impl Logger {
             dropped: 0,
             path: path.to_owned(),
             blocking,
+            free_images,
+            image_period_s: f64::INFINITY,
+            next_image_s: f64::NEG_INFINITY,
         })
+    }
+
+    /// Log camera frames at most `hz` times a second of their capture time (0: none).
+    pub fn set_image_rate(&mut self, hz: f64) {
+        self.image_period_s = if hz > 0.0 { 1.0 / hz } else { f64::INFINITY };
+    }
+
+    /// Hand a camera frame to the logger when one is due: it is copied into a frame of the
+    /// logger's pool (allocating only the first time each pool frame is filled). Non-blocking
+    /// loggers skip the frame, counted as dropped, when no pool frame is free; blocking ones
+    /// (simulation, whose logs must not depend on timing) wait for one.
+    pub fn log_image(&mut self, frame: &ImageFrame) {
+        if !self.image_period_s.is_finite() || frame.time_s < self.next_image_s {
+            return;
+        }
+        let slot = if self.blocking {
+            self.free_images.recv().ok()
+        } else {
+            self.free_images.try_recv().ok()
+        };
+        let Some(mut slot) = slot else {
+            self.dropped += 1;
+            return;
+        };
+        slot.width = frame.width;
+        slot.height = frame.height;
+        slot.time_s = frame.time_s;
+        slot.rgb.clear();
+        slot.rgb.extend_from_slice(&frame.rgb);
+        self.next_image_s = if self.next_image_s.is_finite() {
+            (self.next_image_s + self.image_period_s).max(frame.time_s)
+        } else {
+            frame.time_s + self.image_period_s
+        };
+        self.log(Record::Image(slot));
     }
 
     /// Hand a record to the logger; never blocks.
@@ -317,6 +381,7 @@ pub fn serve_live(port: u16) -> Result<u16> {
 fn write_log(
     out: BufWriter<File>,
     rx: Receiver<Record>,
+    free_images: SyncSender<Box<ImageFrame>>,
     path: String,
     robot: Robot,
     live: bool,
@@ -330,18 +395,23 @@ fn write_log(
     let meta = BTreeMap::new();
     // Per MCAP channel id, its twin on the live server.
     let mut twins: Vec<Option<std::sync::Arc<foxglove::RawChannel>>> = Vec::new();
-    let mut channel = |name: &str, schema: &str, topic: &str| -> Result<u16> {
-        let sid = w
-            .add_schema(name, "jsonschema", schema.as_bytes())
+    let mut channel_with = |name: &str,
+                            schema_encoding: &str,
+                            schema: &[u8],
+                            message_encoding: &str,
+                            topic: &str|
+     -> Result<u16> {
+        let sid = w.add_schema(name, schema_encoding, schema).map_err(err)?;
+        let id = w
+            .add_channel(sid, topic, message_encoding, &meta)
             .map_err(err)?;
-        let id = w.add_channel(sid, topic, "json", &meta).map_err(err)?;
         if live {
             let twin = foxglove::ChannelBuilder::new(topic)
-                .message_encoding("json")
+                .message_encoding(message_encoding)
                 .schema(foxglove::Schema::new(
                     name,
-                    "jsonschema",
-                    schema.as_bytes().to_vec(),
+                    schema_encoding,
+                    schema.to_vec(),
                 ))
                 .build_raw()
                 .map_err(|e| anyhow::anyhow!("--live: channel {topic}: {e}"))?;
@@ -352,6 +422,38 @@ fn write_log(
             twins[k] = Some(twin);
         }
         Ok(id)
+    };
+    let mut proto = |topic: &str, s: Option<foxglove::Schema>, enc: String| -> Result<u16> {
+        let s = s.ok_or_else(|| anyhow::anyhow!("{topic}: the message type has no schema"))?;
+        channel_with(&s.name, &s.encoding, &s.data, &enc, topic)
+    };
+    let scene_course = proto(
+        "/scene/course",
+        foxglove::messages::SceneUpdate::get_schema(),
+        foxglove::messages::SceneUpdate::get_message_encoding(),
+    )?;
+    let scene_robot = proto(
+        "/scene/robot",
+        foxglove::messages::SceneUpdate::get_schema(),
+        foxglove::messages::SceneUpdate::get_message_encoding(),
+    )?;
+    let camera = proto(
+        "/camera/image",
+        foxglove::messages::CompressedImage::get_schema(),
+        foxglove::messages::CompressedImage::get_message_encoding(),
+    )?;
+    let annotations = proto(
+        "/camera/annotations",
+        foxglove::messages::ImageAnnotations::get_schema(),
+        foxglove::messages::ImageAnnotations::get_message_encoding(),
+    )?;
+    let log_lines = proto(
+        "/log",
+        foxglove::messages::Log::get_schema(),
+        foxglove::messages::Log::get_message_encoding(),
+    )?;
+    let mut channel = |name: &str, schema: &str, topic: &str| -> Result<u16> {
+        channel_with(name, "jsonschema", schema.as_bytes(), "json", topic)
     };
     let schema = |s: schemars::Schema| serde_json::to_string(&s).unwrap_or_default();
     let tf = channel("foxglove.FrameTransform", FRAME_TRANSFORM_SCHEMA, "/tf")?;
@@ -419,6 +521,22 @@ fn write_log(
             data,
         )
     };
+    let mut buf = Vec::with_capacity(1 << 16);
+    let mut jpeg = Vec::with_capacity(1 << 16);
+    let mut course: Option<Arc<Course>> = None;
+    fn encoded<'a>(m: &impl Encode, buf: &'a mut Vec<u8>) -> &'a [u8] {
+        buf.clear();
+        // Into a Vec, protobuf encoding cannot run out of room.
+        let _ = m.encode(buf);
+        buf
+    }
+    put(
+        &mut w,
+        scene_robot,
+        0.0,
+        encoded(&crate::scene::robot_scene(&robot), &mut buf),
+    )
+    .map_err(err)?;
     // Drain in bursts and nap when empty, rather than parking on the channel: a parked
     // receiver makes every send from the loop a wake-up (a system call and a context switch),
     // which at a few thousand records per second costs the loop more than the logging does.
@@ -495,16 +613,65 @@ fn write_log(
                 vision,
                 v.time_s,
                 &serde_json::to_vec(&v).unwrap_or_default(),
-            ),
+            )
+            .and_then(|_| {
+                let a = crate::scene::goal_annotations(
+                    v.time_s,
+                    &v.image_px[..v.count.min(MAX_GOALS)],
+                    v.crossroad,
+                );
+                put(&mut w, annotations, v.time_s, encoded(&a, &mut buf))
+            }),
             Record::Mission(m) => put(
                 &mut w,
                 mission,
                 m.time_s,
                 &serde_json::to_vec(&m).unwrap_or_default(),
-            ),
+            )
+            .and_then(|_| {
+                let (text, warn) = describe_mission(&m, course.as_deref());
+                let line = crate::scene::log_line(m.time_s, text, warn);
+                put(&mut w, log_lines, m.time_s, encoded(&line, &mut buf))
+            }),
+            Record::Scene(c) => {
+                let scene = crate::scene::course_scene(&c);
+                course = Some(c);
+                put(&mut w, scene_course, 0.0, encoded(&scene, &mut buf))
+            }
+            Record::Image(frame) => {
+                let res = match crate::scene::camera_image(&frame, &mut jpeg) {
+                    Some(img) => put(&mut w, camera, frame.time_s, encoded(&img, &mut buf)),
+                    None => Ok(()),
+                };
+                // Back to the pool (it has room: the pool's frames are all there is).
+                let _ = free_images.try_send(frame);
+                res
+            }
         };
         res.map_err(err)?;
     }
     w.finish().map_err(err)?;
     Ok(written)
+}
+
+/// A mission record as a log line: what the mission is doing, by goal and edge name.
+fn describe_mission(m: &MissionRecord, course: Option<&Course>) -> (String, bool) {
+    match m.state {
+        1 => ("mission finished: every goal reached".into(), false),
+        2 => ("mission stopped".into(), true),
+        _ => {
+            let edge = match (m.edge, course) {
+                (Some(e), Some(c)) => c
+                    .edges
+                    .get(e)
+                    .map(|e| format!("edge {}", e.name))
+                    .unwrap_or_else(|| format!("edge #{e}")),
+                (Some(e), None) => format!("edge #{e}"),
+                (None, _) => "no edge".into(),
+            };
+            let goal = m.goal.map_or("-".into(), |g| (g + 1).to_string());
+            let cmd = m.command.map_or("-".into(), |c| (c + 1).to_string());
+            (format!("goal {goal}: {edge}, command {cmd}"), false)
+        }
+    }
 }

@@ -159,6 +159,11 @@ struct Cli {
     #[arg(long, default_value_t = 8765)]
     live_port: u16,
 
+    /// With --sim and a log: camera frames logged per second of simulated time as JPEG
+    /// (`/camera/image`; 0: none). Every frame's goal points go to `/camera/annotations`.
+    #[arg(long, default_value_t = 2.0, value_name = "HZ")]
+    image_hz: f64,
+
     /// Write the run's summary as JSON.
     #[arg(long, value_name = "FILE")]
     summary: Option<PathBuf>,
@@ -550,6 +555,9 @@ fn sim(cli: &Cli, robot: Robot, robot_cfg: &RobotConfig) -> Result<()> {
     if !(duration.is_finite() && duration > 0.0) {
         anyhow::bail!("--duration: expected a time > 0 s, found {duration}");
     }
+    if !(cli.image_hz.is_finite() && cli.image_hz >= 0.0) {
+        anyhow::bail!("--image-hz: expected a rate ≥ 0 Hz, found {}", cli.image_hz);
+    }
     let options = run::SimOptions {
         robot,
         course,
@@ -580,6 +588,7 @@ fn sim(cli: &Cli, robot: Robot, robot_cfg: &RobotConfig) -> Result<()> {
         realtime: cli.realtime || live,
         rt: cli.rt,
         live,
+        image_hz: cli.image_hz,
     };
     let summary = run::simulate(options)?;
     println!("{summary}");

@@ -54,6 +54,8 @@ pub struct SimOptions {
     pub rt: bool,
     /// Serve the log's records live too (`--live`; the server is already started).
     pub live: bool,
+    /// Camera frames logged per second of simulated time (0: none).
+    pub image_hz: f64,
 }
 
 /// The simulated camera: the physical pinhole fitted to the seed's calibration, at 176 × 143.
@@ -238,6 +240,8 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
     };
     if let Some(l) = &mut logger {
         l.log(Record::Config(Box::new(o.config.clone())));
+        l.log(Record::Scene(course.clone()));
+        l.set_image_rate(o.image_hz);
     }
     // After the logger thread is spawned: it keeps the default policy.
     let rt = (o.realtime && o.rt).then(crate::rt::enter);
@@ -292,6 +296,7 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
                 crossroad: d.crossroad(),
             });
             if let Some(l) = &mut logger {
+                l.log_image(&frame);
                 l.log(Record::Vision(mcap_log::VisionRecord {
                     time_s: d.time_s,
                     count: d.goals_input.len().min(mcap_log::MAX_GOALS),

@@ -354,6 +354,9 @@ fn the_log_carries_every_leg_frame_under_the_urdf_link_names() {
     let mut contact = [false; 6];
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
+        if m.channel.message_encoding != "json" {
+            continue;
+        }
         let doc: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
         match m.channel.topic.as_str() {
             "/tf" => body = Some(iso(&doc)),
@@ -487,7 +490,7 @@ fn serial_logs_the_joint_targets_and_leg_frames() {
     );
     assert!(stdout.contains("(0 records dropped)"), "{stdout}");
     let bytes = std::fs::read(&log).unwrap();
-    let (mut targets, mut legs) = (0, 0);
+    let (mut targets, mut legs, mut scenes) = (0, 0, 0);
     let mut last = None;
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
@@ -498,9 +501,11 @@ fn serial_logs_the_joint_targets_and_leg_frames() {
                 last = Some(doc["joints"].clone());
             }
             "/tf/legs" => legs += 1,
+            "/scene/robot" => scenes += 1,
             t => panic!("unexpected topic {t}"),
         }
     }
+    assert_eq!(scenes, 1, "the robot's scene, once");
     // 1 s at 50 Hz, one record per frame sent (fewer if a loaded machine misses deadlines),
     // and the leg frames with each.
     assert!((25..=55).contains(&targets), "{targets} targets");

@@ -141,7 +141,7 @@ fn simulate<'py>(
 /// texts of course, robot and gait files replace the embedded defaults. Returns the summary
 /// as JSON text (the wrapper decodes it and reads the log).
 #[pyfunction]
-#[pyo3(signature = (log_path, goals=None, start=0, duration=1200.0, course_toml=None, robot_toml=None, gait_toml=None, model="thesis", sim_dt=None, friction_model="viscous", step_length=0.06, control_hz=50.0))]
+#[pyo3(signature = (log_path, goals=None, start=0, duration=1200.0, course_toml=None, robot_toml=None, gait_toml=None, model="thesis", sim_dt=None, friction_model="viscous", step_length=0.06, control_hz=50.0, image_hz=2.0))]
 #[allow(clippy::too_many_arguments)]
 fn mission(
     py: Python<'_>,
@@ -157,8 +157,10 @@ fn mission(
     friction_model: &str,
     step_length: f64,
     control_hz: f64,
+    image_hz: f64,
 ) -> PyResult<String> {
     finite("duration", duration, true)?;
+    finite("image_hz", image_hz, false)?;
     finite("step_length", step_length, true)?;
     finite("control_hz", control_hz, true)?;
     if let Some(dt) = sim_dt {
@@ -197,6 +199,7 @@ fn mission(
         realtime: false,
         rt: false,
         live: false,
+        image_hz,
     };
     let summary = py.detach(|| run::simulate(options)).map_err(err)?;
     serde_json::to_string(&summary).map_err(err)

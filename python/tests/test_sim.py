@@ -58,6 +58,12 @@ def test_the_mission_reaches_its_goal_and_its_log_reads_back(tmp_path):
         assert len(topics[topic]["log_time"]) == ticks, topic
     assert len(topics["/vision/goals"]["log_time"]) == s["frames"]
     assert len(topics["/run/config"]["log_time"]) == 1
+    # Foxglove's messages (protobuf): the scenes once, annotations per frame, images at 2 Hz.
+    assert len(topics["/scene/course"]["data"]) == 1 == len(topics["/scene/robot"]["data"])
+    assert topics["/scene/course"]["schema"] == "foxglove.SceneUpdate"
+    assert len(topics["/camera/annotations"]["data"]) == s["frames"]
+    assert abs(len(topics["/camera/image"]["data"]) - s["sim_time_s"] * 2) <= 2
+    assert all(d[:0] == b"" and len(d) > 1000 for d in topics["/camera/image"]["data"])
     assert truth["position"].shape == (ticks, 3)
     assert truth["joints"].shape == (ticks, 6, 3) and truth["torques"].shape == (ticks, 6, 3)
     assert truth["foot_forces"].shape == (ticks, 6, 3)

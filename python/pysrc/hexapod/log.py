@@ -7,23 +7,34 @@ import numpy as np
 
 
 def read(path: str, validate_crcs: bool = True) -> Dict[str, dict]:
-    """Read every JSON topic of a log: ``{topic: {"log_time": array of s, field: array}}``.
+    """Read every topic of a log: ``{topic: {"log_time": array of s, field: array}}``.
 
-    Numeric and boolean fields become arrays (nested lists become extra dimensions); other
-    fields stay lists. With pandas installed, ``to_frame(topic_dict)`` makes a DataFrame.
+    JSON topics: numeric and boolean fields become arrays (nested lists become extra
+    dimensions); other fields stay lists. Protobuf topics (Foxglove's scene, image, annotation
+    and log messages): ``{"log_time", "schema": name, "data": list of bytes}``; decode them
+    with the ``protobuf`` package from the schema in the file if needed. With pandas
+    installed, ``to_frame(topic_dict)`` makes a DataFrame.
     """
     from mcap.reader import make_reader
 
     rows: Dict[str, list] = {}
     times: Dict[str, list] = {}
+    binary: Dict[str, dict] = {}
     with open(path, "rb") as f:
         reader = make_reader(f, validate_crcs=validate_crcs)
-        for _schema, channel, message in reader.iter_messages():
+        for schema, channel, message in reader.iter_messages():
             if channel.message_encoding != "json":
+                b = binary.setdefault(channel.topic, {
+                    "log_time": [], "schema": schema.name if schema else "", "data": []})
+                b["log_time"].append(message.log_time * 1e-9)
+                b["data"].append(bytes(message.data))
                 continue
             rows.setdefault(channel.topic, []).append(json.loads(message.data))
             times.setdefault(channel.topic, []).append(message.log_time * 1e-9)
     out: Dict[str, dict] = {}
+    for topic, b in binary.items():
+        b["log_time"] = np.asarray(b["log_time"])
+        out[topic] = b
     for topic, docs in rows.items():
         cols: dict = {"log_time": np.asarray(times[topic])}
         for key in docs[0]:

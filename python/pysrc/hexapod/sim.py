@@ -33,12 +33,13 @@ def mission(goals: Optional[Sequence[Union[int, str]]] = None, start: int = 0,
             course_toml: Optional[str] = None, robot_toml: Optional[str] = None,
             gait_toml: Optional[str] = None, model: str = "thesis",
             sim_dt: Optional[float] = None, stick_slip: bool = False,
-            step_length: float = 0.06, control_hz: float = 50.0) -> dict:
+            step_length: float = 0.06, control_hz: float = 50.0,
+            image_hz: float = 2.0) -> dict:
     """Run the autonomous mission in simulation, as ``hexapodd --sim`` does.
 
     Goals are node ids or edge names (default the seed's [8, 15, 11, 16]) from node ``start``.
     The run is logged as MCAP to ``log_path`` (default a temporary file, removed after
-    reading). Returns ``summary`` (the keys of ``hexapodd --summary``) and ``log``: every topic
+    reading), with camera frames at ``image_hz`` per simulated second. Returns ``summary`` (the keys of ``hexapodd --summary``) and ``log``: every topic
     as arrays (:func:`hexapod.log.read`).
     """
     from . import log as _log
@@ -53,7 +54,7 @@ def mission(goals: Optional[Sequence[Union[int, str]]] = None, start: int = 0,
         summary = json.loads(_core.mission(path, names, start, duration, course_toml,
                                            robot_toml, gait_toml, model, sim_dt,
                                            "stick-slip" if stick_slip else "viscous",
-                                           step_length, control_hz))
+                                           step_length, control_hz, image_hz))
         topics = _log.read(path)
     finally:
         if tmp is not None:

@@ -1,0 +1,248 @@
+//! Foxglove's well-known messages for the log, as the `foxglove` crate's typed (protobuf)
+//! messages: the course and the robot as 3D scenes, the camera image, the detected goal points
+//! as image annotations, and the mission's events as log lines.
+
+use foxglove::messages::{
+    Color, CompressedImage, CubePrimitive, CylinderPrimitive, ImageAnnotations, LinePrimitive, Log,
+    Point2, Point3, PointsAnnotation, Pose, Quaternion, SceneEntity, SceneUpdate, SpherePrimitive,
+    TextPrimitive, Timestamp, Vector3,
+};
+use hexapod_kinematics::nalgebra::{Rotation3, UnitQuaternion, Vector3 as V3};
+use hexapod_kinematics::urdf::{FOOT_RADIUS_M, LIMB_RADIUS_M, TIBIA_CYLINDER_FRACTION, link_name};
+use hexapod_kinematics::{ImageFrame, Robot};
+use hexapod_nav::{Course, EdgeKind};
+
+/// The camera's frame id (fixed to the body; its pose is the camera mount).
+pub const CAMERA_FRAME: &str = "camera";
+
+pub fn timestamp(t: f64) -> Timestamp {
+    let t = t.max(0.0);
+    Timestamp::new(
+        t.floor().min(u32::MAX as f64) as u32,
+        (t.fract() * 1e9) as u32,
+    )
+}
+
+fn color(r: f64, g: f64, b: f64, a: f64) -> Option<Color> {
+    Some(Color { r, g, b, a })
+}
+
+fn pose(p: V3<f64>, q: UnitQuaternion<f64>) -> Option<Pose> {
+    Some(Pose {
+        position: Some(Vector3 {
+            x: p.x,
+            y: p.y,
+            z: p.z,
+        }),
+        orientation: Some(Quaternion {
+            x: q.i,
+            y: q.j,
+            z: q.k,
+            w: q.w,
+        }),
+    })
+}
+
+fn size(x: f64, y: f64, z: f64) -> Option<Vector3> {
+    Some(Vector3 { x, y, z })
+}
+
+/// The course in the `world` frame: each edge's tape as a line strip as wide as the tape
+/// (black; brown over difficult terrain), off-line edges as thin grey lines between their
+/// nodes, and the nodes as rings with their ids.
+pub fn course_scene(course: &Course) -> SceneUpdate {
+    let mut lines = Vec::new();
+    let mut spheres = Vec::new();
+    let mut texts = Vec::new();
+    let z = 0.001;
+    for e in &course.edges {
+        let (points, thickness, col) = match &e.tape {
+            Some(t) => {
+                let n = ((t.length() / 0.02).ceil() as usize).max(1);
+                let pts = (0..=n)
+                    .map(|i| {
+                        let p = t.point_at(t.length() * i as f64 / n as f64);
+                        Point3 { x: p.x, y: p.y, z }
+                    })
+                    .collect();
+                let col = if e.kind == EdgeKind::Terrain {
+                    color(0.45, 0.3, 0.15, 1.0)
+                } else {
+                    color(0.05, 0.05, 0.05, 1.0)
+                };
+                (pts, course.tape_width, col)
+            }
+            None => {
+                let (a, b) = (course.nodes[e.from].position, course.nodes[e.to].position);
+                (
+                    vec![Point3 { x: a.x, y: a.y, z }, Point3 { x: b.x, y: b.y, z }],
+                    0.01,
+                    color(0.6, 0.6, 0.6, 0.8),
+                )
+            }
+        };
+        lines.push(LinePrimitive {
+            r#type: 0, // LINE_STRIP
+            pose: pose(V3::zeros(), UnitQuaternion::identity()),
+            thickness,
+            scale_invariant: false,
+            points,
+            color: col,
+            ..Default::default()
+        });
+    }
+    for n in &course.nodes {
+        let p = V3::new(n.position.x, n.position.y, 0.002);
+        spheres.push(SpherePrimitive {
+            pose: pose(p, UnitQuaternion::identity()),
+            size: size(0.12, 0.12, 0.004),
+            color: color(0.1, 0.35, 0.9, 0.6),
+        });
+        texts.push(TextPrimitive {
+            pose: pose(p + V3::new(0.0, 0.0, 0.1), UnitQuaternion::identity()),
+            billboard: true,
+            font_size: 14.0,
+            scale_invariant: true,
+            color: color(0.1, 0.2, 0.7, 1.0),
+            text: n.id.to_string(),
+        });
+    }
+    SceneUpdate {
+        deletions: Vec::new(),
+        entities: vec![SceneEntity {
+            timestamp: Some(timestamp(0.0)),
+            frame_id: "world".into(),
+            id: "course".into(),
+            frame_locked: false,
+            lines,
+            spheres,
+            texts,
+            ..Default::default()
+        }],
+    }
+}
+
+/// A cylinder from a link frame's origin to `end` (link frame), as `hexapodd urdf` draws it.
+fn limb(end: &V3<f64>, radius: f64, col: Option<Color>) -> Option<CylinderPrimitive> {
+    let len = end.norm();
+    if len < 1e-6 {
+        return None;
+    }
+    let rot = Rotation3::rotation_between(&V3::z(), &(end / len))
+        .unwrap_or_else(|| Rotation3::from_axis_angle(&V3::x_axis(), std::f64::consts::PI));
+    Some(CylinderPrimitive {
+        pose: pose(end / 2.0, UnitQuaternion::from_rotation_matrix(&rot)),
+        size: size(2.0 * radius, 2.0 * radius, len),
+        bottom_scale: 1.0,
+        top_scale: 1.0,
+        color: col,
+    })
+}
+
+/// The robot's links as primitives, each locked to its frame (`body`, `L1_coxa` … `R3_tibia`:
+/// the frames `/tf` and `/tf/legs` move), so the 3D panel shows the robot walking without a
+/// URDF.
+pub fn robot_scene(robot: &Robot) -> SceneUpdate {
+    let (hx, hy) = robot.body_half_extent();
+    let mut entities = vec![SceneEntity {
+        timestamp: Some(timestamp(0.0)),
+        frame_id: "body".into(),
+        id: "body".into(),
+        frame_locked: true,
+        cubes: vec![CubePrimitive {
+            pose: pose(V3::zeros(), UnitQuaternion::identity()),
+            size: size(2.0 * hx, 2.0 * hy, 0.04),
+            color: color(0.2, 0.45, 0.8, 0.9),
+        }],
+        ..Default::default()
+    }];
+    let limb_color = color(0.85, 0.85, 0.88, 1.0);
+    for leg in robot.legs() {
+        let zero = leg.link_transforms(&[0.0; 3]);
+        for k in 0..3 {
+            let end = if k == 2 {
+                leg.foot_in_tibia() * TIBIA_CYLINDER_FRACTION
+            } else {
+                zero[k + 1].translation.vector
+            };
+            let mut e = SceneEntity {
+                timestamp: Some(timestamp(0.0)),
+                frame_id: link_name(leg.id, k),
+                id: link_name(leg.id, k),
+                frame_locked: true,
+                cylinders: limb(&end, LIMB_RADIUS_M, limb_color).into_iter().collect(),
+                ..Default::default()
+            };
+            if k == 2 {
+                e.spheres.push(SpherePrimitive {
+                    pose: pose(leg.foot_in_tibia(), UnitQuaternion::identity()),
+                    size: size(
+                        2.0 * FOOT_RADIUS_M,
+                        2.0 * FOOT_RADIUS_M,
+                        2.0 * FOOT_RADIUS_M,
+                    ),
+                    color: color(0.1, 0.1, 0.1, 1.0),
+                });
+            }
+            entities.push(e);
+        }
+    }
+    SceneUpdate {
+        deletions: Vec::new(),
+        entities,
+    }
+}
+
+/// A camera frame as a JPEG `foxglove.CompressedImage`; `jpeg` is reused between calls.
+pub fn camera_image(frame: &ImageFrame, jpeg: &mut Vec<u8>) -> Option<CompressedImage> {
+    jpeg.clear();
+    let enc = image::codecs::jpeg::JpegEncoder::new_with_quality(&mut *jpeg, 85);
+    image::ImageEncoder::write_image(
+        enc,
+        &frame.rgb,
+        frame.width,
+        frame.height,
+        image::ExtendedColorType::Rgb8,
+    )
+    .ok()?;
+    Some(CompressedImage {
+        timestamp: Some(timestamp(frame.time_s)),
+        frame_id: CAMERA_FRAME.into(),
+        data: jpeg.clone().into(),
+        format: "jpeg".into(),
+    })
+}
+
+/// The goal points of one frame (input image px) as points on the camera image: green, or
+/// orange when the frame shows a crossroad.
+pub fn goal_annotations(time_s: f64, goals: &[[f64; 2]], crossroad: bool) -> ImageAnnotations {
+    let col = if crossroad {
+        color(1.0, 0.55, 0.0, 1.0)
+    } else {
+        color(0.1, 0.9, 0.2, 1.0)
+    };
+    ImageAnnotations {
+        points: vec![PointsAnnotation {
+            timestamp: Some(timestamp(time_s)),
+            r#type: 1, // POINTS
+            points: goals.iter().map(|g| Point2 { x: g[0], y: g[1] }).collect(),
+            outline_color: col,
+            fill_color: col,
+            thickness: 6.0,
+            ..Default::default()
+        }],
+        ..Default::default()
+    }
+}
+
+/// A mission event as a `foxglove.Log` line (INFO, or WARN when the mission stopped).
+pub fn log_line(time_s: f64, message: String, warn: bool) -> Log {
+    Log {
+        timestamp: Some(timestamp(time_s)),
+        level: if warn { 3 } else { 2 },
+        message,
+        name: "mission".into(),
+        file: String::new(),
+        line: 0,
+    }
+}
