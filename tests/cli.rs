@@ -270,6 +270,34 @@ fn sim_mission_on_the_test_course_reaches_its_goal_and_writes_the_summary() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// The main job, as the README runs it: the seed's course, robot, gait and goal list.
+#[test]
+fn the_main_job_reaches_every_goal_of_the_seed_course() {
+    let dir = scratch("hexapodd-main-job");
+    let summary = dir.join("summary.json");
+    let out = hexapodd(&[
+        "--sim",
+        "--quiet",
+        "--log",
+        "none",
+        "--summary",
+        summary.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}");
+    let text = std::fs::read_to_string(&summary).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(v["goals_reached"], 4, "{text}");
+    assert_eq!(v["goals_total"], 4, "{text}");
+    assert!(v["tape_distance_mean_m"].as_f64().unwrap() < 0.03, "{text}");
+    assert_eq!(v["deadline_misses"], 0, "{text}");
+    // The seed's route lengths (§14.4.2: 20.4 m to node 8, then on to 15, 11 and 16) are
+    // 43.9 m node to node; the body walks a little more (turns on the plates, searches).
+    let d = v["distance_m"].as_f64().unwrap();
+    assert!((43.9..60.0).contains(&d), "{text}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 #[test]
 fn sim_with_an_unknown_goal_fails_in_one_line() {
     let out = hexapodd(&["--sim", "--goals", "99", "--quiet", "--log", "none"]);

@@ -422,6 +422,43 @@ impl Segment {
         }
     }
 
+    /// The arc length of the centre line's point nearest `p` (in `[0, length]`) and the
+    /// distance to it.
+    pub fn project(&self, p: &Vector2<f64>) -> (f64, f64) {
+        match *self {
+            Segment::Line { a, b } => {
+                let ab = b - a;
+                let l2 = ab.norm_squared();
+                let t = if l2 > 0.0 {
+                    ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                (t * l2.sqrt(), (p - (a + ab * t)).norm())
+            }
+            Segment::Arc {
+                center,
+                radius,
+                start,
+                sweep,
+            } => {
+                let d = p - center;
+                let ang = d.y.atan2(d.x);
+                let rel = ((ang - start) * sweep.signum()).rem_euclid(2.0 * PI);
+                if rel <= sweep.abs() {
+                    (rel * radius, (d.norm() - radius).abs())
+                } else {
+                    let (ds, de) = ((p - self.start()).norm(), (p - self.end()).norm());
+                    if ds <= de {
+                        (0.0, ds)
+                    } else {
+                        (self.length(), de)
+                    }
+                }
+            }
+        }
+    }
+
     /// Whether `p` is within `half_width` of the centre line (faster than
     /// [`Segment::distance_to`] for points far from an arc).
     pub fn within(&self, p: &Vector2<f64>, half_width: f64) -> bool {
@@ -533,6 +570,32 @@ impl Tape {
             .iter()
             .map(|s| s.distance_to(p))
             .fold(f64::INFINITY, f64::min)
+    }
+
+    /// The arc length along the whole tape of its point nearest `p`, and the distance to it.
+    pub fn project(&self, p: &Vector2<f64>) -> (f64, f64) {
+        let mut offset = 0.0;
+        let mut best = (0.0, f64::INFINITY);
+        for seg in &self.segments {
+            let (s, d) = seg.project(p);
+            if d < best.1 {
+                best = (offset + s, d);
+            }
+            offset += seg.length();
+        }
+        best
+    }
+
+    /// Unit tangent at arc length `s` along the whole tape (clamped to the tape).
+    pub fn direction_at(&self, mut s: f64) -> Vector2<f64> {
+        for seg in &self.segments {
+            let l = seg.length();
+            if s <= l {
+                return seg.direction_at(s);
+            }
+            s -= l;
+        }
+        self.end_direction()
     }
 
     /// Unit tangent where the tape leaves its first point.

@@ -365,7 +365,35 @@ pub struct Localization {
     odometry_drift: f64,
     /// Distance dead-reckoned since the last fix, m.
     since_fix_m: f64,
+    /// While the line of a tape edge is followed: the edge, the direction, and the distance
+    /// along its tape from the traversal's start.
+    track: Option<TapeTrack>,
+    /// An edge whose tape the body was found not to be on, until the next fix.
+    off_tape: Option<usize>,
+    tape_tolerance_rad: f64,
 }
+
+/// Dead reckoning along a tape: following the line, the body moves along it, so its position
+/// is the tape's point at the distance walked and its heading the tape's direction there.
+/// While the gait's rotation disagrees with the tape's turning by more than the tolerance over
+/// the last half metre or so, the body is not on this tape (it took another branch): the track
+/// is dropped until the next fix, and dead reckoning goes on from the gait alone. The window
+/// lets the slow drift of the gait's rotation (feet slip in turns) pass and catches a branch
+/// taken (a quarter turn within a few decimetres).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct TapeTrack {
+    edge: usize,
+    forward: bool,
+    s: f64,
+    /// The tape's heading at `s`, rad.
+    heading: f64,
+    /// The gait's rotation minus the tape's turning, leaky-integrated over
+    /// [`DISCREPANCY_WINDOW_M`] of walking, rad.
+    discrepancy: f64,
+}
+
+/// The length over which the gait's and the tape's turning are compared, m.
+const DISCREPANCY_WINDOW_M: f64 = 0.5;
 
 impl Localization {
     fn new(course: Arc<Course>, node: usize, heading: f64, cfg: &MissionConfig) -> Self {
@@ -385,6 +413,9 @@ impl Localization {
             expected_radius_m: cfg.expected_radius_m,
             odometry_drift: cfg.odometry_drift,
             since_fix_m: 0.0,
+            track: None,
+            off_tape: None,
+            tape_tolerance_rad: cfg.tape_heading_tolerance_rad,
         }
     }
 
@@ -410,10 +441,73 @@ impl Localization {
         self.since_fix_m += p.moved.norm();
     }
 
+    /// Following the line of traversal `t` (with a tape): the dead-reckoned position moves
+    /// along the tape by the forward distance walked, the heading is the tape's. The first
+    /// tick on an edge finds the distance by projecting the position onto the tape. Map
+    /// matching of this kind keeps the gait's rotation, which drifts from the body's while it
+    /// tracks a curved line, out of the heading estimate; the distance keeps the dead
+    /// reckoning's error. `turned_rad` is the gait's rotation this tick: when it disagrees
+    /// with the tape's turning by more than the tolerance, the body is on another line and
+    /// the track is dropped.
+    fn follow_tape(&mut self, t: Traversal, forward_m: f64, turned_rad: f64) {
+        if self.off_tape == Some(t.edge) {
+            return;
+        }
+        let course = self.course.clone();
+        let Some(tape) = course.edges.get(t.edge).and_then(|e| e.tape.as_ref()) else {
+            self.track = None;
+            return;
+        };
+        let forward = t.is_forward(&course);
+        let len = tape.length();
+        let heading_at = |s: f64| {
+            let along = if forward { s } else { len - s };
+            let dir = tape.direction_at(along) * if forward { 1.0 } else { -1.0 };
+            (tape.point_at(along), dir.y.atan2(dir.x))
+        };
+        let track = match self.track {
+            Some(k) if k.edge == t.edge && k.forward == forward => {
+                let s = (k.s + forward_m).clamp(0.0, len);
+                let (_, h) = heading_at(s);
+                TapeTrack {
+                    s,
+                    heading: h,
+                    discrepancy: k.discrepancy * (-forward_m.abs() / DISCREPANCY_WINDOW_M).exp()
+                        + wrap_angle(turned_rad - wrap_angle(h - k.heading)),
+                    ..k
+                }
+            }
+            _ => {
+                let (s, _) = tape.project(&self.position);
+                let s = if forward { s } else { len - s };
+                TapeTrack {
+                    edge: t.edge,
+                    forward,
+                    s,
+                    heading: heading_at(s).1,
+                    discrepancy: 0.0,
+                }
+            }
+        };
+        let (p, h) = heading_at(track.s);
+        self.position = p;
+        if track.discrepancy.abs() > self.tape_tolerance_rad {
+            // Not this tape: go on from the gait's heading.
+            self.heading = wrap_angle(h + track.discrepancy);
+            self.track = None;
+            self.off_tape = Some(t.edge);
+            return;
+        }
+        self.heading = h;
+        self.track = Some(track);
+    }
+
     /// Snap to a node (position = node position).
     fn arrive(&mut self, node: usize, heading: Option<f64>) {
         self.node = node;
         self.since_fix_m = 0.0;
+        self.track = None;
+        self.off_tape = None;
         if let Some(n) = self.course.nodes.get(node) {
             self.position = n.position;
         }
@@ -454,6 +548,8 @@ impl Localization {
         };
         self.node = node;
         self.since_fix_m = 0.0;
+        self.track = None;
+        self.off_tape = None;
         // The crossroad is seen ahead: the body is the look-ahead short of it.
         self.position = self.course.nodes[node].position
             - Vector2::new(self.heading.cos(), self.heading.sin()) * self.look_ahead_m;
@@ -479,6 +575,10 @@ pub struct MissionConfig {
     /// … plus this fraction of the distance walked since the last fix: dead reckoning drifts
     /// (feet slip, servos lag), so the further from the last node, the wider the match.
     pub odometry_drift: f64,
+    /// Following a line, dead reckoning moves along the edge's tape while the gait's rotation
+    /// agrees with the tape's turning within this angle, rad; beyond it the body is taken to
+    /// be on another line.
+    pub tape_heading_tolerance_rad: f64,
     /// Initial heading, world frame, rad; `None`: facing along the first edge of the route
     /// (the robot is placed on the start plate on the line).
     pub initial_heading_rad: Option<f64>,
@@ -494,6 +594,7 @@ impl Default for MissionConfig {
             look_ahead_m: 0.4,
             expected_radius_m: 1.0,
             odometry_drift: 0.25,
+            tape_heading_tolerance_rad: 0.8,
             initial_heading_rad: None,
             max_cascade: 16,
         }
@@ -676,6 +777,12 @@ impl Mission {
             };
         }
         self.localization.dead_reckon(p);
+        match self.traversal {
+            Some(t) if self.motion.is_following() && p.line.is_some() && !self.approaching => {
+                self.localization.follow_tape(t, p.moved.x, p.turned_rad)
+            }
+            _ => self.localization.track = None,
+        }
         let mut out = self.motion.step(p, dt);
 
         // Localization: a crossroad seen while following the line.

@@ -323,4 +323,25 @@ proptest! {
         prop_assert!((t.distance_to(&p) - brute).abs() < 1e-3);
         prop_assert!(t.distance_to(&p) <= brute + 1e-12);
     }
+
+    /// Projection onto a tape finds the point of the brute-force nearest sample, its distance is
+    /// the tape distance, and a point on the tape projects to its own arc length.
+    #[test]
+    fn tape_projection_matches_sampling(px in -1.0..3.0f64, py in -1.0..3.0f64, r in 0.5..0.9f64, u in 0.0..1.0f64) {
+        let pts = [Vector2::new(0.0, 0.0), Vector2::new(2.0, 0.0), Vector2::new(2.0, 2.0), Vector2::new(0.5, 2.5)];
+        let t = Tape::from_polyline(&pts, r).unwrap();
+        let p = Vector2::new(px, py);
+        let (s, d) = t.project(&p);
+        prop_assert!((d - t.distance_to(&p)).abs() < 1e-12);
+        prop_assert!(((t.point_at(s) - p).norm() - d).abs() < 1e-9);
+        let on = t.point_at(u * t.length());
+        let (s_on, d_on) = t.project(&on);
+        prop_assert!(d_on < 1e-9);
+        prop_assert!((s_on - u * t.length()).abs() < 1e-6, "{s_on} vs {}", u * t.length());
+        // The direction is the unit tangent: the central difference of the points.
+        let h = 1e-5;
+        let sm = (u * t.length()).clamp(h, t.length() - h);
+        let fd = (t.point_at(sm + h) - t.point_at(sm - h)) / (2.0 * h);
+        prop_assert!((t.direction_at(sm) - fd).norm() < 1e-4);
+    }
 }

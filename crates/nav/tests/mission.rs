@@ -728,6 +728,62 @@ fn wrong_branch_relocalizes_and_replans() {
     assert!(s > at_tee + 2.7 + 2.0, "{s}");
 }
 
+/// Following a curved line, the gait's rotation falls short of the body's (feet slip in
+/// turns): here by 60 %. Dead reckoning along the tape keeps the position on it and the
+/// heading its direction, and the crossroad is the expected node.
+#[test]
+fn dead_reckoning_follows_the_tape_when_the_gait_under_rotates() {
+    let course = Course::test_course();
+    let mut m = test_mission(vec![Goal::Node(3)]);
+    let route = m.route().unwrap().clone();
+    let tapes: Vec<_> = route
+        .edges
+        .iter()
+        .map(|t| course.edges[t.edge].tape.clone().unwrap())
+        .collect();
+    let (a_len, b_len) = (tapes[0].length(), tapes[1].length());
+    // The tape's heading at distance s along the route (a, then b after the tee).
+    let heading = |s: f64| {
+        let d = if s <= a_len {
+            tapes[0].direction_at(s)
+        } else {
+            tapes[1].direction_at((s - a_len - 0.38).clamp(0.0, b_len))
+        };
+        d.y.atan2(d.x)
+    };
+    let mut g = GaitCommand::STOP;
+    let (mut s, mut worst) = (0.0f64, 0.0f64);
+    for _ in 0..20_000 {
+        let (moved, _) = odometry(&g);
+        let turn = hexapod_nav::course::wrap_angle(heading(s + moved.x) - heading(s));
+        s += moved.x;
+        let p = Perception {
+            line: on_line(),
+            crossroad: (a_len - 0.45..a_len).contains(&s),
+            moved,
+            turned_rad: 0.4 * turn,
+        };
+        let out = m.step(&p, DT);
+        g = out.gait;
+        if m.motion_command().action == MotionAction::FollowLine && s < a_len - 0.45 {
+            // On edge a: the estimate is on a's tape, heading along it.
+            let pos = m.localization().position();
+            worst = worst.max(tapes[0].distance_to(&pos));
+            let h = hexapod_nav::course::wrap_angle(m.localization().heading() - heading(s));
+            assert!(h.abs() < 0.05, "heading off by {h} rad at s = {s}");
+        }
+        if matches!(
+            out.status,
+            MissionStatus::Finished | MissionStatus::Stopped(_)
+        ) {
+            assert_eq!(out.status, MissionStatus::Finished);
+            break;
+        }
+    }
+    assert!(worst < 1e-6, "{worst} m off the tape");
+    assert_eq!((m.relocalizations(), m.replans()), (0, 0));
+}
+
 #[test]
 fn mission_stops_with_a_reason_when_the_line_is_lost_for_good() {
     let mut m = test_mission(vec![Goal::Node(3)]);
