@@ -465,55 +465,80 @@ impl Renderer {
                 } else {
                     None
                 };
+                if let Some(m) = plain {
+                    // Plain floor: one colour, shaded and noised per pixel (the same
+                    // arithmetic as below, without the per-pixel branches).
+                    let c = mix(colour(m), 1.0);
+                    let (vignette, noise) = (o.vignetting > 0.0, o.noise_std > 0.0);
+                    for v in bv..v1 {
+                        let row = (v * w) as usize;
+                        for idx in row + bu as usize..row + u1 as usize {
+                            let mut rgb = c;
+                            if vignette {
+                                let f = self.shading[idx];
+                                for ch in &mut rgb {
+                                    *ch *= f;
+                                }
+                            }
+                            if noise {
+                                for (k, ch) in rgb.iter_mut().enumerate() {
+                                    let n = self.noise_table[(noise_at + 3 * idx + k) & mask];
+                                    *ch += n as f64 * o.noise_std;
+                                }
+                            }
+                            let px = &mut out.rgb[3 * idx..3 * idx + 3];
+                            for (dst, src) in px.iter_mut().zip(rgb) {
+                                *dst = (src + 0.5) as u8;
+                            }
+                        }
+                    }
+                    continue;
+                }
                 for v in bv..v1 {
                     let mut dw = rot * self.rays[(v * w + bu) as usize];
                     for u in bu..u1 {
                         let idx = (v * w + u) as usize;
-                        let mut rgb = match plain {
-                            Some(m) => mix(colour(m), 1.0),
-                            None => match floor_at(&dw) {
-                                None => mix(o.background_rgb, 1.0),
-                                Some(p) => {
-                                    let test = |k: usize| {
-                                        let (s, lo, hi) = &self.segments[k];
-                                        p.x >= lo.x
-                                            && p.y >= lo.y
-                                            && p.x <= hi.x
-                                            && p.y <= hi.y
-                                            && match s {
-                                                Segment::Arc { .. } => {
-                                                    arc_within(s, &self.arc_ends[k], &p, half_tape)
-                                                }
-                                                Segment::Line { .. } => s.within(&p, half_tape),
+                        let mut rgb = match floor_at(&dw) {
+                            None => mix(o.background_rgb, 1.0),
+                            Some(p) => {
+                                let test = |k: usize| {
+                                    let (s, lo, hi) = &self.segments[k];
+                                    p.x >= lo.x
+                                        && p.y >= lo.y
+                                        && p.x <= hi.x
+                                        && p.y <= hi.y
+                                        && match s {
+                                            Segment::Arc { .. } => {
+                                                arc_within(s, &self.arc_ends[k], &p, half_tape)
                                             }
-                                    };
-                                    let on_tape = if n_near == usize::MAX {
-                                        (0..self.segments.len()).any(test)
-                                    } else {
-                                        near[..n_near].iter().any(|&k| test(k as usize))
-                                    };
-                                    if on_tape {
-                                        let mut c = mix(o.tape_rgb, 1.0);
-                                        if o.highlight_level > 0 && hrx > 0.0 && hry > 0.0 {
-                                            let dx = (u as f64 - hcx) / hrx;
-                                            let dy = (v as f64 - hcy) / hry;
-                                            let r2 = dx * dx + dy * dy;
-                                            if r2 < 1.0 {
-                                                let k = (1.0 - r2) * (1.0 - r2);
-                                                for ch in &mut c {
-                                                    *ch += (o.highlight_level as f64 - *ch)
-                                                        .max(0.0)
-                                                        * k;
-                                                }
+                                            Segment::Line { .. } => s.within(&p, half_tape),
+                                        }
+                                };
+                                let on_tape = if n_near == usize::MAX {
+                                    (0..self.segments.len()).any(test)
+                                } else {
+                                    near[..n_near].iter().any(|&k| test(k as usize))
+                                };
+                                if on_tape {
+                                    let mut c = mix(o.tape_rgb, 1.0);
+                                    if o.highlight_level > 0 && hrx > 0.0 && hry > 0.0 {
+                                        let dx = (u as f64 - hcx) / hrx;
+                                        let dy = (v as f64 - hcy) / hry;
+                                        let r2 = dx * dx + dy * dy;
+                                        if r2 < 1.0 {
+                                            let k = (1.0 - r2) * (1.0 - r2);
+                                            for ch in &mut c {
+                                                *ch +=
+                                                    (o.highlight_level as f64 - *ch).max(0.0) * k;
                                             }
                                         }
-                                        c
-                                    } else {
-                                        let m = block_material.unwrap_or_else(|| material_at(&p));
-                                        mix(colour(m), self.scuff_shade(&p))
                                     }
+                                    c
+                                } else {
+                                    let m = block_material.unwrap_or_else(|| material_at(&p));
+                                    mix(colour(m), self.scuff_shade(&p))
                                 }
-                            },
+                            }
                         };
                         dw += du;
                         if o.vignetting > 0.0 {
