@@ -190,6 +190,13 @@ pub fn extract(
     out: &mut Vec<u8>,
 ) -> (usize, usize) {
     match channel {
+        #[cfg(target_arch = "x86_64")]
+        Channel::Red
+            if std::arch::is_x86_feature_detected!("ssse3") && rgb.len() >= 3 * width * height =>
+        {
+            // SAFETY: the CPU has SSSE3, checked just above, and `rgb` holds the frame.
+            unsafe { red_ssse3::extract(rgb, width, height, downsample, out) }
+        }
         Channel::Red => extract_with(rgb, width, height, downsample, out, |p| p[0] as u32),
         Channel::Luminance => extract_with(rgb, width, height, downsample, out, |p| {
             (77 * p[0] as u32 + 150 * p[1] as u32 + 29 * p[2] as u32) >> 8
@@ -236,6 +243,106 @@ fn extract_with(
         }
     }
     (w, h)
+}
+
+/// The red channel with SSSE3 byte shuffles: 16 pixels (48 bytes) deinterleaved per step, and,
+/// downsampling, their 2 × 2 sums by `pmaddubsw`; the same bytes as the scalar path.
+#[cfg(target_arch = "x86_64")]
+mod red_ssse3 {
+    use std::arch::x86_64::*;
+
+    /// The red bytes of 16 RGB pixels starting at `p` (48 bytes readable).
+    #[inline]
+    #[target_feature(enable = "ssse3")]
+    unsafe fn reds(p: *const u8) -> __m128i {
+        // SAFETY: the caller guarantees 48 readable bytes at `p`.
+        unsafe {
+            let (a, b, c) = (
+                _mm_loadu_si128(p as *const __m128i),
+                _mm_loadu_si128(p.add(16) as *const __m128i),
+                _mm_loadu_si128(p.add(32) as *const __m128i),
+            );
+            let ma = _mm_setr_epi8(0, 3, 6, 9, 12, 15, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1);
+            let mb = _mm_setr_epi8(-1, -1, -1, -1, -1, -1, 2, 5, 8, 11, 14, -1, -1, -1, -1, -1);
+            let mc = _mm_setr_epi8(-1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, 1, 4, 7, 10, 13);
+            _mm_or_si128(
+                _mm_or_si128(_mm_shuffle_epi8(a, ma), _mm_shuffle_epi8(b, mb)),
+                _mm_shuffle_epi8(c, mc),
+            )
+        }
+    }
+
+    /// SAFETY: the CPU must have SSSE3 and `rgb` must hold `3 * width * height` bytes.
+    #[target_feature(enable = "ssse3")]
+    pub(super) unsafe fn extract(
+        rgb: &[u8],
+        width: usize,
+        height: usize,
+        downsample: bool,
+        out: &mut Vec<u8>,
+    ) -> (usize, usize) {
+        out.clear();
+        if width == 0 || height == 0 {
+            return (0, 0);
+        }
+        if !downsample {
+            let n = width * height;
+            out.resize(n, 0);
+            let mut i = 0;
+            while i + 16 <= n {
+                // SAFETY: pixels i..i + 16 lie in `rgb` (3 n bytes), and 16 bytes of `out`.
+                unsafe {
+                    let r = reds(rgb.as_ptr().add(3 * i));
+                    _mm_storeu_si128(out.as_mut_ptr().add(i) as *mut __m128i, r);
+                }
+                i += 16;
+            }
+            for (d, p) in out[i..].iter_mut().zip(rgb[3 * i..3 * n].chunks_exact(3)) {
+                *d = p[0];
+            }
+            return (width, height);
+        }
+        let (w, h) = (width.div_ceil(2), height.div_ceil(2));
+        out.resize(w * h, 0);
+        let row_bytes = 3 * width;
+        let pairs = width / 2;
+        for y in 0..h {
+            let (y0, y1) = (2 * y, (2 * y + 1).min(height - 1));
+            let (r0, r1) = (
+                &rgb[y0 * row_bytes..][..row_bytes],
+                &rgb[y1 * row_bytes..][..row_bytes],
+            );
+            let dst = &mut out[y * w..(y + 1) * w];
+            let mut x = 0;
+            // SAFETY: the CPU has SSSE3 (this function's contract).
+            let (ones, two) = (_mm_set1_epi8(1), _mm_set1_epi16(2));
+            while 2 * x + 16 <= width {
+                // SAFETY: pixels 2x..2x + 16 lie in both rows, and 8 bytes of `dst` from x.
+                unsafe {
+                    let s0 = _mm_maddubs_epi16(reds(r0.as_ptr().add(6 * x)), ones);
+                    let s1 = _mm_maddubs_epi16(reds(r1.as_ptr().add(6 * x)), ones);
+                    let s = _mm_srli_epi16(_mm_add_epi16(_mm_add_epi16(s0, s1), two), 2);
+                    _mm_storel_epi64(
+                        dst.as_mut_ptr().add(x) as *mut __m128i,
+                        _mm_packus_epi16(s, s),
+                    );
+                }
+                x += 8;
+            }
+            for x in x..pairs {
+                let sum = r0[6 * x] as u32
+                    + r0[6 * x + 3] as u32
+                    + r1[6 * x] as u32
+                    + r1[6 * x + 3] as u32;
+                dst[x] = ((sum + 2) >> 2) as u8;
+            }
+            if width % 2 == 1 {
+                let (a, b) = (r0[6 * pairs] as u32, r1[6 * pairs] as u32);
+                dst[pairs] = ((2 * a + 2 * b + 2) / 4) as u8;
+            }
+        }
+        (w, h)
+    }
 }
 
 multiversion! {
@@ -511,4 +618,37 @@ pub fn hysteresis(classes: &[u8], w: usize, h: usize, edges: &mut Vec<u8>, stack
 pub fn neighbours(w: usize) -> [isize; 8] {
     let w = w as isize;
     [-w - 1, -w, -w + 1, -1, 1, w - 1, w, w + 1]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(128))]
+
+        /// The red channel's fast path gives the scalar path's bytes, with and without
+        /// downsampling, on frames of any size (odd widths and heights, rows shorter than one
+        /// 16-pixel step).
+        #[test]
+        fn red_extraction_matches_the_scalar_path(
+            w in 1usize..70, h in 1usize..9, seed in any::<u64>(), downsample in any::<bool>()
+        ) {
+            let mut x = seed | 1;
+            let rgb: Vec<u8> = (0..3 * w * h)
+                .map(|_| {
+                    x ^= x << 13;
+                    x ^= x >> 7;
+                    x ^= x << 17;
+                    x as u8
+                })
+                .collect();
+            let (mut fast, mut slow) = (Vec::new(), Vec::new());
+            let a = extract(&rgb, w, h, Channel::Red, downsample, &mut fast);
+            let b = extract_with(&rgb, w, h, downsample, &mut slow, |p| p[0] as u32);
+            prop_assert_eq!(a, b);
+            prop_assert_eq!(fast, slow);
+        }
+    }
 }
