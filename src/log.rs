@@ -182,8 +182,10 @@ pub struct Logger {
     dropped: u64,
     path: PathBuf,
     blocking: bool,
-    /// Frames the logger has handed back, ready to be filled.
+    /// Frames the logger has handed back, ready to be filled, and the way back to that pool
+    /// for a frame the channel had no room for.
     free_images: Receiver<Box<ImageFrame>>,
+    return_images: SyncSender<Box<ImageFrame>>,
     image_period_s: f64,
     next_image_s: f64,
 }
@@ -275,6 +277,7 @@ impl Logger {
         }
         let shown = path.display().to_string();
         let robot = robot.clone();
+        let return_images = free_tx.clone();
         let thread = std::thread::Builder::new()
             .name("mcap-logger".into())
             .spawn(move || write_log(BufWriter::new(file), rx, free_tx, shown, robot, live))
@@ -286,6 +289,7 @@ impl Logger {
             path: path.to_owned(),
             blocking,
             free_images,
+            return_images,
             image_period_s: f64::INFINITY,
             next_image_s: f64::NEG_INFINITY,
         })
@@ -298,8 +302,9 @@ impl Logger {
 
     /// Hand a camera frame to the logger when one is due: it is copied into a frame of the
     /// logger's pool (allocating only the first time each pool frame is filled). Non-blocking
-    /// loggers skip the frame, counted as dropped, when no pool frame is free; blocking ones
-    /// (simulation, whose logs must not depend on timing) wait for one.
+    /// loggers skip the frame, counted as dropped, when no pool frame is free or the channel is
+    /// full (the pool frame goes back to the pool); blocking ones (simulation, whose logs must
+    /// not depend on timing) wait.
     pub fn log_image(&mut self, frame: &ImageFrame) {
         if !self.image_period_s.is_finite() || frame.time_s < self.next_image_s {
             return;
@@ -318,12 +323,28 @@ impl Logger {
         slot.time_s = frame.time_s;
         slot.rgb.clear();
         slot.rgb.extend_from_slice(&frame.rgb);
-        self.next_image_s = if self.next_image_s.is_finite() {
-            (self.next_image_s + self.image_period_s).max(frame.time_s)
+        // Every period on the capture clock; after a gap, a period after this frame.
+        let next = self.next_image_s + self.image_period_s;
+        self.next_image_s = if next.is_finite() && next > frame.time_s {
+            next
         } else {
             frame.time_s + self.image_period_s
         };
-        self.log(Record::Image(slot));
+        if self.blocking {
+            self.log(Record::Image(slot));
+            return;
+        }
+        if let Some(tx) = &self.tx {
+            match tx.try_send(Record::Image(slot)) {
+                Ok(()) => {}
+                Err(TrySendError::Full(r)) | Err(TrySendError::Disconnected(r)) => {
+                    self.dropped += 1;
+                    if let Record::Image(slot) = r {
+                        let _ = self.return_images.try_send(slot);
+                    }
+                }
+            }
+        }
     }
 
     /// Hand a record to the logger; never blocks.
@@ -641,6 +662,8 @@ fn write_log(
             Record::Image(frame) => {
                 let res = match crate::scene::camera_image(&frame, &mut jpeg) {
                     Some(img) => put(&mut w, camera, frame.time_s, encoded(&img, &mut buf)),
+                    // A frame of inconsistent size is not an image to log (counted nowhere
+                    // else: the detector reports such frames as errors).
                     None => Ok(()),
                 };
                 // Back to the pool (it has room: the pool's frames are all there is).

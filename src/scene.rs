@@ -195,6 +195,11 @@ pub fn robot_scene(robot: &Robot) -> SceneUpdate {
 
 /// A camera frame as a JPEG `foxglove.CompressedImage`; `jpeg` is reused between calls.
 pub fn camera_image(frame: &ImageFrame, jpeg: &mut Vec<u8>) -> Option<CompressedImage> {
+    let (w, h) = (frame.width as usize, frame.height as usize);
+    // The encoder asserts these; a frame that breaks them is no image.
+    if w == 0 || h == 0 || w > 65_535 || h > 65_535 || frame.rgb.len() != 3 * w * h {
+        return None;
+    }
     jpeg.clear();
     let enc = image::codecs::jpeg::JpegEncoder::new_with_quality(&mut *jpeg, 85);
     image::ImageEncoder::write_image(
@@ -244,5 +249,20 @@ pub fn log_line(time_s: f64, message: String, warn: bool) -> Log {
         name: "mission".into(),
         file: String::new(),
         line: 0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_frame_of_the_wrong_size_is_no_image_and_a_right_one_is_a_jpeg() {
+        let mut jpeg = Vec::new();
+        let mut f = ImageFrame::new(16, 8);
+        assert!(camera_image(&f, &mut jpeg).is_some_and(|i| i.data.starts_with(&[0xff, 0xd8])));
+        f.rgb.truncate(10);
+        assert!(camera_image(&f, &mut jpeg).is_none());
+        assert!(camera_image(&ImageFrame::new(0, 0), &mut jpeg).is_none());
     }
 }

@@ -86,6 +86,12 @@ fn simulate<'py>(
         let q0 = gait.output().joints;
         let mut model = run::build_model(&robot, kind, sim_dt, fm, &[], robot.standing_pose(), q0)?;
         let sub = (control_dt / model.dt_s()).round().max(1.0) as usize;
+        if (sub as f64 * model.dt_s() - control_dt).abs() > 1e-9 * control_dt {
+            anyhow::bail!(
+                "control_dt {control_dt} s is not a whole number of simulator steps of {} s",
+                model.dt_s()
+            );
+        }
         let mut t = Array1::zeros(n);
         let mut position = Array2::zeros((n, 3));
         let mut rpy = Array2::zeros((n, 3));
@@ -160,7 +166,11 @@ fn mission(
     image_hz: f64,
 ) -> PyResult<String> {
     finite("duration", duration, true)?;
-    finite("image_hz", image_hz, false)?;
+    if !(image_hz.is_finite() && image_hz >= 0.0) {
+        return Err(PyValueError::new_err(format!(
+            "image_hz: expected a rate ≥ 0 Hz, found {image_hz}"
+        )));
+    }
     finite("step_length", step_length, true)?;
     finite("control_hz", control_hz, true)?;
     if let Some(dt) = sim_dt {

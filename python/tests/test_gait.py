@@ -63,16 +63,23 @@ def test_optimizer_reports_each_term_and_improves_on_the_square_wave():
 
 
 def test_a_command_schedule_reverses_without_a_jump():
-    # Forward for 2 s, then backward: the joint targets stay continuous (no step larger than
-    # a servo follows in one tick at its no-load speed, the seed's 7.1574 rad/s, eq. 7.10).
-    n = 200
+    # Forward for 2 s, then backward for 6 s: the joint targets stay continuous (no step
+    # larger than a loaded servo follows in one tick).
+    n = 400
     commands = np.zeros((n, 3))
     commands[:100, 0] = 0.05
     commands[100:, 0] = 0.05
     commands[100:, 1] = np.pi
     w = gait.follow(commands, dt=0.02)
     assert w["granted"].shape == (n, 3) and w["limited"].shape == (n,)
+    # The reversal happened (the stride ramps by 0.03 m per step each second, through zero):
+    # the last granted command walks backwards at full stride.
+    assert w["granted"][-1, 0] > 0.04 and np.cos(w["granted"][-1, 1]) < -0.99
+    # The loaded servo speed (0.3 N·m, SPEC §2) bounds every joint's step per tick, which is
+    # below the no-load 7.1574 rad/s.
     dq = np.abs(np.diff(w["joints"], axis=0)).max()
-    assert dq <= 7.1574 * 0.02, dq
+    assert dq <= 4.6 * 0.02 + 1e-9, dq
+    with pytest.raises(ValueError, match="N×3"):
+        gait.follow(np.zeros((3, 5)))
     with pytest.raises(ValueError, match="row 3 is not finite"):
         gait.follow([[0.05, 0, 0]] * 3 + [[np.nan, 0, 0]])

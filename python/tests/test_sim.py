@@ -37,6 +37,8 @@ def test_the_rigid_body_model_walks_too():
     assert fz.mean() == pytest.approx(rest["mass"] * 9.81, rel=0.01)
     with pytest.raises(ValueError, match="model"):
         sim.walk(0.05, 0.0, 0.0, duration=1.0, model="bullet")
+    with pytest.raises(ValueError, match="whole number"):
+        sim.walk(0.05, 0.0, 0.0, duration=1.0, control_dt=0.0205, sim_dt=0.002)
 
 
 def test_the_mission_reaches_its_goal_and_its_log_reads_back(tmp_path):
@@ -63,7 +65,8 @@ def test_the_mission_reaches_its_goal_and_its_log_reads_back(tmp_path):
     assert topics["/scene/course"]["schema"] == "foxglove.SceneUpdate"
     assert len(topics["/camera/annotations"]["data"]) == s["frames"]
     assert abs(len(topics["/camera/image"]["data"]) - s["sim_time_s"] * 2) <= 2
-    assert all(d[:0] == b"" and len(d) > 1000 for d in topics["/camera/image"]["data"])
+    # Each image message carries a JPEG (its start-of-image marker) of a frame's size.
+    assert all(b"\xff\xd8\xff" in d and len(d) > 1000 for d in topics["/camera/image"]["data"])
     assert truth["position"].shape == (ticks, 3)
     assert truth["joints"].shape == (ticks, 6, 3) and truth["torques"].shape == (ticks, 6, 3)
     assert truth["foot_forces"].shape == (ticks, 6, 3)

@@ -729,26 +729,17 @@ fn wrong_branch_relocalizes_and_replans() {
 }
 
 /// Following a curved line, the gait's rotation falls short of the body's (feet slip in
-/// turns): here by 60 %. Dead reckoning along the tape keeps the position on it and the
-/// heading its direction, and the crossroad is the expected node.
-#[test]
-fn dead_reckoning_follows_the_tape_when_the_gait_under_rotates() {
+/// turns): here by 60 %, and its distance by 10 %. Run the route 0 → 3 (edge a, with its
+/// quarter-turn corner, then b) and return the largest heading error on edge a and the
+/// relocalizations.
+fn under_rotating_walk(cfg: MissionConfig) -> (f64, u32, MissionStatus) {
     let course = Course::test_course();
-    let mut m = test_mission(vec![Goal::Node(3)]);
+    let mut m = Mission::new(Arc::new(Course::test_course()), 0, vec![Goal::Node(3)], cfg).unwrap();
     let route = m.route().unwrap().clone();
-    let tapes: Vec<_> = route
-        .edges
-        .iter()
-        .map(|t| course.edges[t.edge].tape.clone().unwrap())
-        .collect();
-    let (a_len, b_len) = (tapes[0].length(), tapes[1].length());
-    // The tape's heading at distance s along the route (a, then b after the tee).
+    let a = course.edges[route.edges[0].edge].tape.clone().unwrap();
+    let a_len = a.length();
     let heading = |s: f64| {
-        let d = if s <= a_len {
-            tapes[0].direction_at(s)
-        } else {
-            tapes[1].direction_at((s - a_len - 0.38).clamp(0.0, b_len))
-        };
+        let d = a.direction_at(s.min(a_len));
         d.y.atan2(d.x)
     };
     let mut g = GaitCommand::STOP;
@@ -760,28 +751,42 @@ fn dead_reckoning_follows_the_tape_when_the_gait_under_rotates() {
         let p = Perception {
             line: on_line(),
             crossroad: (a_len - 0.45..a_len).contains(&s),
-            moved,
+            moved: moved * 0.9,
             turned_rad: 0.4 * turn,
         };
         let out = m.step(&p, DT);
         g = out.gait;
         if m.motion_command().action == MotionAction::FollowLine && s < a_len - 0.45 {
-            // On edge a: the estimate is on a's tape, heading along it.
-            let pos = m.localization().position();
-            worst = worst.max(tapes[0].distance_to(&pos));
             let h = hexapod_nav::course::wrap_angle(m.localization().heading() - heading(s));
-            assert!(h.abs() < 0.05, "heading off by {h} rad at s = {s}");
+            worst = worst.max(h.abs());
         }
         if matches!(
             out.status,
             MissionStatus::Finished | MissionStatus::Stopped(_)
         ) {
-            assert_eq!(out.status, MissionStatus::Finished);
-            break;
+            return (worst, m.relocalizations(), out.status);
         }
     }
-    assert!(worst < 1e-6, "{worst} m off the tape");
-    assert_eq!((m.relocalizations(), m.replans()), (0, 0));
+    panic!("the mission did not end");
+}
+
+/// Dead reckoning along the followed tape keeps the heading near the tape's under a gait that
+/// under-rotates, and the tee is the expected node; integrating the gait's rotation alone
+/// (map matching disabled: any discrepancy drops the track) ends a quarter turn 0.9 rad off.
+/// Map-matched, the heading error is what the 10 % distance error makes of the corner: the
+/// estimate up to 8 cm behind on a 0.5 m radius, 0.28 rad at most.
+#[test]
+fn dead_reckoning_follows_the_tape_when_the_gait_under_rotates() {
+    let (worst, relocalizations, status) = under_rotating_walk(MissionConfig::default());
+    assert_eq!(status, MissionStatus::Finished);
+    assert!(worst < 0.3, "heading off by {worst} rad");
+    assert_eq!(relocalizations, 0);
+    let (worst_dr, _, _) = under_rotating_walk(MissionConfig {
+        tape_heading_tolerance_rad: -1.0,
+        ..MissionConfig::default()
+    });
+    assert!(worst_dr > 0.8, "gait-only heading off by {worst_dr} rad");
+    assert!(worst_dr > 3.0 * worst);
 }
 
 #[test]

@@ -645,10 +645,17 @@ mod tests {
                 })
                 .collect();
             let (mut fast, mut slow) = (Vec::new(), Vec::new());
-            let a = extract(&rgb, w, h, Channel::Red, downsample, &mut fast);
             let b = extract_with(&rgb, w, h, downsample, &mut slow, |p| p[0] as u32);
+            let a = extract(&rgb, w, h, Channel::Red, downsample, &mut fast);
             prop_assert_eq!(a, b);
-            prop_assert_eq!(fast, slow);
+            prop_assert_eq!(&fast, &slow);
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("ssse3") {
+                // SAFETY: SSSE3 is present and `rgb` holds the frame.
+                let a = unsafe { red_ssse3::extract(&rgb, w, h, downsample, &mut fast) };
+                prop_assert_eq!(a, b);
+                prop_assert_eq!(&fast, &slow);
+            }
         }
     }
 }

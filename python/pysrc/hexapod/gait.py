@@ -44,8 +44,11 @@ def follow(commands, dt: float = 0.02, gait_toml: Optional[str] = None,
     c = np.asarray(commands)
     if c.dtype.kind not in "fiu":
         raise TypeError(f"commands: expected a numeric array, found dtype {c.dtype}")
-    c = np.ascontiguousarray(c.reshape(-1, 3) if c.size else np.zeros((0, 3)), dtype=np.float64)
-    return _core.follow(c, dt, gait_toml, robot_toml)
+    if c.size == 0:
+        c = np.zeros((0, 3))
+    if c.ndim != 2 or c.shape[1] != 3:
+        raise ValueError(f"commands: expected an N×3 array (v, φ, θ), found shape {c.shape}")
+    return _core.follow(np.ascontiguousarray(c, dtype=np.float64), dt, gait_toml, robot_toml)
 
 
 def resolve(step_length: float, direction: float, rotation: float, numeric: bool = False,
@@ -71,8 +74,8 @@ def _terms(d: dict) -> dict:
     return {k: d[k] for k in TERMS}
 
 
-def measure(heights: Sequence[float], step: float = 0.05, walk_s: float = 4.0,
-            settle_s: float = 0.5, dt: float = 0.002, control_hz: float = 50.0,
+def measure(heights: Sequence[float], step: float = 0.05, settle_s: float = 0.5,
+            walk_s: float = 4.0, dt: float = 0.002, control_hz: float = 50.0,
             gait_toml: Optional[str] = None, robot_toml: Optional[str] = None) -> dict:
     """The performance terms of a simulated tripod walk with swing knots ``heights`` (m).
 
@@ -85,8 +88,8 @@ def measure(heights: Sequence[float], step: float = 0.05, walk_s: float = 4.0,
     return m
 
 
-def optimize(max_evals: int = 300, step: float = 0.05, walk_s: float = 4.0,
-             settle_s: float = 0.5, dt: float = 0.002, control_hz: float = 50.0,
+def optimize(max_evals: int = 300, step: float = 0.05, settle_s: float = 0.5,
+             walk_s: float = 4.0, dt: float = 0.002, control_hz: float = 50.0,
              gait_toml: Optional[str] = None, robot_toml: Optional[str] = None) -> dict:
     """The seed's trajectory optimization: Nelder–Mead over the swing knots from the square wave.
 
