@@ -70,6 +70,10 @@ def test_the_mission_reaches_its_goal_and_its_log_reads_back(tmp_path):
     assert truth["position"].shape == (ticks, 3)
     assert truth["joints"].shape == (ticks, 6, 3) and truth["torques"].shape == (ticks, 6, 3)
     assert truth["foot_forces"].shape == (ticks, 6, 3)
+    # The mission's events decode as foxglove.Log lines, the last one the finish.
+    lines = hexapod.log.decode(str(log), "/log")
+    assert len(lines) == len(topics["/log"]["data"])
+    assert "finished" in lines[-1][1].message
     # A foot in the air carries no force; a foot down carries some.
     loaded = np.linalg.norm(truth["foot_forces"], axis=2) > 0
     assert (loaded == truth["in_contact"].astype(bool)).all()

@@ -48,6 +48,32 @@ def read(path: str, validate_crcs: bool = True) -> Dict[str, dict]:
     return out
 
 
+def decode(path: str, topic: str) -> list:
+    """Decode every message of a protobuf topic (``/scene/course``, ``/camera/image``,
+    ``/camera/annotations``, ``/log``) with the schema stored in the log: a list of
+    ``(log_time s, message)``. Needs the ``protobuf`` package."""
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+    from mcap.reader import make_reader
+
+    out = []
+    classes: dict = {}
+    with open(path, "rb") as f:
+        for schema, channel, message in make_reader(f).iter_messages(topics=[topic]):
+            if channel.message_encoding != "protobuf" or schema is None:
+                raise ValueError(f"{path}: {topic} is not a protobuf topic")
+            cls = classes.get(schema.id)
+            if cls is None:
+                pool = descriptor_pool.DescriptorPool()
+                for fd in descriptor_pb2.FileDescriptorSet.FromString(schema.data).file:
+                    pool.Add(fd)
+                cls = message_factory.GetMessageClass(pool.FindMessageTypeByName(schema.name))
+                classes[schema.id] = cls
+            m = cls()
+            m.ParseFromString(message.data)
+            out.append((message.log_time * 1e-9, m))
+    return out
+
+
 def to_frame(columns: dict):
     """A pandas DataFrame of one topic's scalar columns (pandas must be installed)."""
     import pandas as pd
