@@ -315,6 +315,19 @@ pub struct EdgeConfig {
     pub reverse_commands: Vec<CommandConfig>,
 }
 
+/// For the segment from `a` to `b`: its vector, squared length, and the parameter in [0, 1] of
+/// its point nearest `p`.
+fn line_param(a: &Vector2<f64>, b: &Vector2<f64>, p: &Vector2<f64>) -> (Vector2<f64>, f64, f64) {
+    let ab = b - a;
+    let l2 = ab.norm_squared();
+    let t = if l2 > 0.0 {
+        ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (ab, l2, t)
+}
+
 /// One piece of tape centre line.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Segment {
@@ -393,13 +406,7 @@ impl Segment {
     pub fn distance_to(&self, p: &Vector2<f64>) -> f64 {
         match *self {
             Segment::Line { a, b } => {
-                let ab = b - a;
-                let l2 = ab.norm_squared();
-                let t = if l2 > 0.0 {
-                    ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
+                let (ab, _, t) = line_param(&a, &b, p);
                 (p - (a + ab * t)).norm()
             }
             Segment::Arc {
@@ -427,13 +434,7 @@ impl Segment {
     pub fn project(&self, p: &Vector2<f64>) -> (f64, f64) {
         match *self {
             Segment::Line { a, b } => {
-                let ab = b - a;
-                let l2 = ab.norm_squared();
-                let t = if l2 > 0.0 {
-                    ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
+                let (ab, l2, t) = line_param(&a, &b, p);
                 (t * l2.sqrt(), (p - (a + ab * t)).norm())
             }
             Segment::Arc {
@@ -464,13 +465,7 @@ impl Segment {
     pub fn within(&self, p: &Vector2<f64>, half_width: f64) -> bool {
         match *self {
             Segment::Line { a, b } => {
-                let ab = b - a;
-                let l2 = ab.norm_squared();
-                let t = if l2 > 0.0 {
-                    ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
+                let (ab, _, t) = line_param(&a, &b, p);
                 (p - (a + ab * t)).norm_squared() <= half_width * half_width
             }
             Segment::Arc { center, radius, .. } => {

@@ -10,30 +10,10 @@ from typing import Optional, Tuple
 import numpy as np
 
 from . import _core
+from ._arrays import poses as _poses
+from ._arrays import rows as _rows
 
 LEGS = ("L1", "L2", "L3", "R1", "R2", "R3")
-
-
-def _rows(a, k: int, what: str) -> np.ndarray:
-    a = np.asarray(a)
-    if a.dtype.kind not in "fiu":
-        raise TypeError(f"{what}: expected a numeric array, found dtype {a.dtype}")
-    a = np.ascontiguousarray(np.atleast_2d(a), dtype=np.float64)
-    if a.ndim != 2 or a.shape[1] != k:
-        raise ValueError(f"{what}: expected an N×{k} array, found shape {a.shape}")
-    return a
-
-
-def _poses(a, what: str) -> np.ndarray:
-    a = np.asarray(a)
-    if a.dtype.kind not in "fiu":
-        raise TypeError(f"{what}: expected a numeric array, found dtype {a.dtype}")
-    a = np.ascontiguousarray(a, dtype=np.float64)
-    if a.ndim == 2:
-        a = a[np.newaxis]
-    if a.ndim != 3 or a.shape[1:] != (6, 3):
-        raise ValueError(f"{what}: expected an N×6×3 (or 6×3) array, found shape {a.shape}")
-    return a
 
 
 def ik(targets, leg: str, robot_toml: Optional[str] = None,

@@ -9,6 +9,7 @@ from typing import Tuple
 import numpy as np
 
 from . import _core
+from ._arrays import rows as _pts
 
 
 def detect(image, downsample: bool = True, luminance: bool = False) -> dict:
@@ -25,16 +26,6 @@ def detect(image, downsample: bool = True, luminance: bool = False) -> dict:
         raise TypeError(f"image: expected a uint8 array, found dtype {a.dtype} "
                         "(scale floats in [0, 1] by 255 and convert with .astype(np.uint8))")
     return _core.detect(np.ascontiguousarray(a), downsample, luminance)
-
-
-def _pts(a, k: int, what: str) -> np.ndarray:
-    a = np.asarray(a)
-    if a.dtype.kind not in "fiu":
-        raise TypeError(f"{what}: expected a numeric array, found dtype {a.dtype}")
-    a = np.ascontiguousarray(np.atleast_2d(a), dtype=np.float64)
-    if a.ndim != 2 or a.shape[1] != k:
-        raise ValueError(f"{what}: expected an N×{k} array, found shape {a.shape}")
-    return a
 
 
 def seed_projection() -> np.ndarray:
