@@ -58,6 +58,7 @@ fn nav(c: &mut Criterion) {
         // No progress reported, so that the follow never ends however long the benchmark.
         moved: Vector2::zeros(),
         turned_rad: 0.0,
+        line_end: None,
     };
     // Into the follow along A (12.1 m): every tick is then a line-tracking tick.
     for _ in 0..10 {

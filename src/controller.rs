@@ -77,14 +77,21 @@ impl Controller {
         self.mission.replans()
     }
 
-    /// A new detection: its goal points in input-image px and the crossroad flag.
-    pub fn see(&mut self, goals_input: &[Vector2<f64>], crossroad: bool) {
+    /// A new detection: its goal points in input-image px, the crossroad flag and where the
+    /// line ends in view, if it does (input-image px).
+    pub fn see(
+        &mut self,
+        goals_input: &[Vector2<f64>],
+        crossroad: bool,
+        end: Option<Vector2<f64>>,
+    ) {
         let (projection, height) = (self.projection, self.height);
-        self.view.update(
+        self.view.update_with_end(
             goals_input
                 .iter()
                 .filter_map(|g| projection.floor_point(g, height)),
             crossroad,
+            end.and_then(|e| projection.floor_point(&e, height)),
         );
     }
 

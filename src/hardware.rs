@@ -44,6 +44,8 @@ struct Seen {
     goals: [Vector2<f64>; 8],
     count: usize,
     crossroad: bool,
+    /// Where the line ends in view, input px.
+    line_end: Option<Vector2<f64>>,
     /// When the frame was grabbed, s since the loop's start.
     grabbed_s: f64,
 }
@@ -182,6 +184,7 @@ fn spawn_vision(
                             goals,
                             count: d.goals_input.len().min(8),
                             crossroad: d.crossroad(),
+                            line_end: d.line_ends_input.first().copied(),
                             grabbed_s,
                         };
                         if let Ok(mut s) = slot.lock() {
@@ -317,7 +320,7 @@ pub fn run_serial(mut o: SerialOptions, stop: Arc<AtomicBool>) -> Result<SerialS
             Some(c) => {
                 let seen = slot.lock().ok().and_then(|mut s| s.take());
                 if let Some(seen) = seen {
-                    c.see(&seen.goals[..seen.count], seen.crossroad);
+                    c.see(&seen.goals[..seen.count], seen.crossroad, seen.line_end);
                     used_grab = Some(seen.grabbed_s);
                 }
                 let (out, g) = c.step(dt)?;

@@ -146,12 +146,15 @@ pub struct ControllerInput {
     pub contact: [bool; 6],
 }
 
-/// A detection as the controller takes it: goal points in image px and the crossroad flag.
+/// A detection as the controller takes it: goal points in image px, the crossroad flag and the
+/// line's end in view.
 #[derive(Debug, Clone, Copy, Serialize, serde::Deserialize, JsonSchema)]
 pub struct Seen {
     pub count: usize,
     pub image_px: [[f64; 2]; MAX_GOALS],
     pub crossroad: bool,
+    /// Where the line ends in view (a dead end), image px.
+    pub line_end_px: Option<[f64; 2]>,
 }
 
 /// One record from the loop. Records travel by value through the bounded channel: boxing the

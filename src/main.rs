@@ -110,8 +110,8 @@ struct Cli {
     model: String,
 
     /// Stride while following the line, m per step (one stance phase; a tripod steps twice per
-    /// cycle).
-    #[arg(long, default_value_t = 0.06)]
+    /// cycle: the default is the seed's 0.10 m per cycle).
+    #[arg(long, default_value_t = 0.05)]
     step: f64,
 
     /// Foot friction in simulation: `viscous` (the seed's model, the default; loaded feet creep,

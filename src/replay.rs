@@ -122,7 +122,11 @@ pub fn replay(path: &Path) -> Result<Replay> {
                 .iter()
                 .map(|p| Vector2::new(p[0], p[1]))
                 .collect();
-            c.see(&goals, s.crossroad);
+            c.see(
+                &goals,
+                s.crossroad,
+                s.line_end_px.map(|p| Vector2::new(p[0], p[1])),
+            );
         }
         let (out, g) = c.step(dt)?;
         let (requested, granted) = (as_command(&out.gait), as_command(&g.limits.granted));

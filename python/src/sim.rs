@@ -147,7 +147,7 @@ fn simulate<'py>(
 /// texts of course, robot and gait files replace the embedded defaults. Returns the summary
 /// as JSON text (the wrapper decodes it and reads the log).
 #[pyfunction]
-#[pyo3(signature = (log_path, goals=None, start=0, duration=1200.0, course_toml=None, robot_toml=None, gait_toml=None, model="thesis", sim_dt=None, friction_model="viscous", step_length=0.06, control_hz=50.0, image_hz=2.0))]
+#[pyo3(signature = (log_path, goals=None, start=0, duration=1200.0, course_toml=None, robot_toml=None, gait_toml=None, model="thesis", sim_dt=None, friction_model="viscous", step_length=0.05, control_hz=50.0, image_hz=2.0))]
 #[allow(clippy::too_many_arguments)]
 fn mission(
     py: Python<'_>,

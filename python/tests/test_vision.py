@@ -42,6 +42,16 @@ def test_detect_finds_a_vertical_tape_and_exposes_the_stages():
     assert len(d["chains"]) >= 1 and all(len(c) >= 1 for c in d["chains"])
     members = {s for c in d["chains"] for s in c}
     assert members <= set(range(len(d["segments"])))
+    assert d["line_ends"].shape == (0, 2)
+
+
+def test_a_dead_end_in_view_has_a_line_end():
+    img = tape_image()
+    img[:60] = 225  # the tape ends at row 60 of the input image, 30 of the processed one
+    d = vision.detect(img)
+    assert d["goals"].shape == (1, 2)
+    assert d["line_ends"].shape == (1, 2)
+    np.testing.assert_allclose(d["line_ends_input"][0], [85.5, 60.0], atol=3.0)
 
 
 def test_a_frame_without_a_line_says_so():

@@ -370,6 +370,10 @@ pub struct Localization {
     track: Option<TapeTrack>,
     /// An edge whose tape the body was found not to be on, until the next fix.
     off_tape: Option<usize>,
+    /// Between a crossroad sighting and the arrival at its node: the body crosses the
+    /// junction, where the line it follows may already be the next edge's, so the edge's tape
+    /// does not say where it is or which way it faces.
+    at_junction: bool,
     tape_tolerance_rad: f64,
 }
 
@@ -395,6 +399,11 @@ struct TapeTrack {
 /// The length over which the gait's and the tape's turning are compared, m.
 const DISCREPANCY_WINDOW_M: f64 = 0.5;
 
+/// A crossroad seen again within this distance of its fix is the same sighting, m (the
+/// camera's view reaches 0.48 m ahead, and a junction's branches stay in view about as far past
+/// it).
+const REPEAT_SIGHTING_M: f64 = 0.8;
+
 impl Localization {
     fn new(course: Arc<Course>, node: usize, heading: f64, cfg: &MissionConfig) -> Self {
         let position = course
@@ -415,6 +424,7 @@ impl Localization {
             since_fix_m: 0.0,
             track: None,
             off_tape: None,
+            at_junction: false,
             tape_tolerance_rad: cfg.tape_heading_tolerance_rad,
         }
     }
@@ -450,7 +460,7 @@ impl Localization {
     /// with the tape's turning by more than the tolerance, the body is on another line and
     /// the track is dropped.
     fn follow_tape(&mut self, t: Traversal, forward_m: f64, turned_rad: f64) {
-        if self.off_tape == Some(t.edge) {
+        if self.off_tape == Some(t.edge) || self.at_junction {
             return;
         }
         let course = self.course.clone();
@@ -467,7 +477,13 @@ impl Localization {
         };
         let track = match self.track {
             Some(k) if k.edge == t.edge && k.forward == forward => {
-                let s = (k.s + forward_m).clamp(0.0, len);
+                if k.s + forward_m > len {
+                    // Past the tape's end (onto the node and beyond it, on the next edge's
+                    // line): the tape no longer says where the body is or which way it faces.
+                    self.track = None;
+                    return;
+                }
+                let s = (k.s + forward_m).max(0.0);
                 let (_, h) = heading_at(s);
                 TapeTrack {
                     s,
@@ -508,6 +524,7 @@ impl Localization {
         self.since_fix_m = 0.0;
         self.track = None;
         self.off_tape = None;
+        self.at_junction = false;
         if let Some(n) = self.course.nodes.get(node) {
             self.position = n.position;
         }
@@ -546,10 +563,16 @@ impl Localization {
                 .filter(|&n| self.course.is_crossroad(n))
                 .min_by(|&a, &b| dist(a).total_cmp(&dist(b)))?,
         };
+        if node == self.node && (self.at_junction || self.since_fix_m < REPEAT_SIGHTING_M) {
+            // The same crossroad again, seen from its middle or just past it (the branches
+            // come and go from the view as the body turns onto one): not a new fix.
+            return None;
+        }
         self.node = node;
         self.since_fix_m = 0.0;
         self.track = None;
         self.off_tape = None;
+        self.at_junction = true;
         // The crossroad is seen ahead: the body is the look-ahead short of it.
         self.position = self.course.nodes[node].position
             - Vector2::new(self.heading.cos(), self.heading.sin()) * self.look_ahead_m;
@@ -957,7 +980,8 @@ impl Mission {
     /// else the dead-reckoned heading.
     fn arrival_heading(&self, t: Traversal) -> Option<f64> {
         let e = self.course.edges.get(t.edge)?;
-        let followed = self.motion.command().action == MotionAction::FollowLine;
+        let followed = self.motion.command().action == MotionAction::FollowLine
+            && self.localization.track.is_some_and(|k| k.edge == t.edge);
         if e.tape.is_some() && e.kind != EdgeKind::OffLine && followed {
             self.course.arrival_heading(t.edge, t.to)
         } else {

@@ -11,6 +11,11 @@
 //! [`MotionConfig::max_recoveries`] searches in one command, ends the command with
 //! [`MotionFailure::LineLost`] and a standstill. Shorter drop-outs are bridged by holding the
 //! last gait command.
+//!
+//! Seeking the line: walking its whole distance without seeing the line, the robot scans for it
+//! in place — a turn of [`MotionConfig::scan_angle_rad`] to one side, as far to the other and
+//! back — before the command fails: a line that lies beside the path (the robot reached the
+//! place a little off, or facing a little wrong) is then still found.
 
 use hexapod_kinematics::GaitCommand;
 use hexapod_kinematics::nalgebra::Vector2;
@@ -40,6 +45,8 @@ pub struct Perception {
     pub moved: Vector2<f64>,
     /// Body rotation since the previous tick, rad (positive left).
     pub turned_rad: f64,
+    /// Where the line ends in view (a dead end), body frame, m.
+    pub line_end: Option<Vector2<f64>>,
 }
 
 /// What the motion layer is asked to do.
@@ -107,6 +114,8 @@ pub struct MotionConfig {
     pub search_angle_rad: f64,
     /// Line searches allowed per command.
     pub max_recoveries: u32,
+    /// Seeking the line: at the end of the distance, scan up to this angle to each side, rad.
+    pub scan_angle_rad: f64,
 }
 
 impl Default for MotionConfig {
@@ -127,6 +136,7 @@ impl Default for MotionConfig {
             backtrack_m: 0.15,
             search_angle_rad: std::f64::consts::FRAC_PI_4,
             max_recoveries: 3,
+            scan_angle_rad: std::f64::consts::FRAC_PI_2,
         }
     }
 }
@@ -206,6 +216,8 @@ enum SearchLeg {
 struct Search {
     legs: [SearchLeg; 4],
     leg: usize,
+    /// A seek's scan at the end of its distance, not a lost line's search.
+    scan: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -237,6 +249,10 @@ pub struct MotionManager {
     last_gait: GaitCommand,
     recoveries: u32,
     stop_target: Option<Vector2<f64>>,
+    /// The seek's scan has been made.
+    scanned: bool,
+    /// Where the last line seen ended in view, if it did.
+    last_end: Option<Vector2<f64>>,
 }
 
 impl MotionManager {
@@ -258,6 +274,8 @@ impl MotionManager {
             last_gait: GaitCommand::STOP,
             recoveries: 0,
             stop_target: None,
+            scanned: false,
+            last_end: None,
         })
     }
 
@@ -292,13 +310,14 @@ impl MotionManager {
         self.crossroad_armed = false;
         self.recoveries = 0;
         self.stop_target = None;
+        self.scanned = false;
         self.tracker.reset();
         if command.action == MotionAction::StopOnLine {
             match self
                 .last_line
                 .filter(|_| self.line.off_s < self.cfg.line_lost_s)
             {
-                Some(l) => self.stop_target = Some(closest_point_to_origin(l)),
+                Some(l) => self.stop_target = Some(stop_point(l, self.last_end)),
                 None => {
                     self.phase =
                         Phase::Finished(MotionStatus::Failed(MotionFailure::NoLineToStopOn))
@@ -347,6 +366,7 @@ impl MotionManager {
         }
         if let Some(l) = p.line {
             self.last_line = Some(l);
+            self.last_end = p.line_end;
             let y = if l.near.y.abs() > 1e-3 {
                 l.near.y
             } else {
@@ -392,6 +412,15 @@ impl MotionManager {
         let over_time = self.command.max_time_s.is_some_and(|t| self.elapsed_s >= t);
         if over_distance && self.command.done_at_bound {
             return self.finish(MotionStatus::Done);
+        }
+        if let Phase::Searching(search) = self.phase
+            && search.scan
+        {
+            return self.search_step(search, p);
+        }
+        if over_distance && self.command.action == MotionAction::SeekLine && !self.scanned {
+            self.scanned = true;
+            return self.begin_scan();
         }
         if over_distance || over_time {
             return self.finish(MotionStatus::Failed(MotionFailure::BoundReached {
@@ -467,8 +496,29 @@ impl MotionManager {
                 SearchLeg::Rotate { left_rad: a },
             ],
             leg: 0,
+            scan: false,
         };
         self.phase = Phase::Searching(search);
+        self.last_gait = GaitCommand::STOP;
+        MotionOutput {
+            gait: GaitCommand::STOP,
+            status: MotionStatus::Recovering,
+        }
+    }
+
+    /// A seek walked its distance without the line: turn to one side, to the other, and back.
+    fn begin_scan(&mut self) -> MotionOutput {
+        let a = self.cfg.scan_angle_rad * self.last_side;
+        self.phase = Phase::Searching(Search {
+            legs: [
+                SearchLeg::Rotate { left_rad: a },
+                SearchLeg::Rotate { left_rad: -2.0 * a },
+                SearchLeg::Rotate { left_rad: a },
+                SearchLeg::Rotate { left_rad: 0.0 },
+            ],
+            leg: 0,
+            scan: true,
+        });
         self.last_gait = GaitCommand::STOP;
         MotionOutput {
             gait: GaitCommand::STOP,
@@ -498,6 +548,13 @@ impl MotionManager {
         while s.leg < s.legs.len() && done(&s.legs[s.leg], self.cfg.turn_tolerance_rad) {
             s.leg += 1;
         }
+        if s.leg == s.legs.len() && s.scan {
+            return self.finish(MotionStatus::Failed(MotionFailure::BoundReached {
+                criterion: self.command.until,
+                distance_m: self.path_m,
+                time_s: self.elapsed_s,
+            }));
+        }
         if s.leg == s.legs.len() {
             return self.finish(MotionStatus::Failed(MotionFailure::LineLost {
                 backtracked_m: self.cfg.backtrack_m,
@@ -521,6 +578,24 @@ impl MotionManager {
             gait,
             status: MotionStatus::Recovering,
         }
+    }
+}
+
+/// Where to stop on the line: the point of the line through P1 and P2 closest to the body
+/// centre; when only one goal point is seen and the line ends in view, the point of the tape
+/// between its end and that goal point closest to the body (the goal point alone is where the
+/// tape leaves the view, up to the view's depth beyond its nearest part).
+fn stop_point(l: LinePoints, end: Option<Vector2<f64>>) -> Vector2<f64> {
+    match end {
+        Some(e) if (l.far - l.near).norm_squared() < 1e-12 => {
+            let d = l.near - e;
+            let n2 = d.norm_squared();
+            if n2 < 1e-12 {
+                return e;
+            }
+            e + d * (-e.dot(&d) / n2).clamp(0.0, 1.0)
+        }
+        _ => closest_point_to_origin(l),
     }
 }
 

@@ -11,6 +11,8 @@ use crate::motion::{LinePoints, Perception};
 pub struct LineView {
     /// Floor points of the last frame, moved with the body since (body frame, m).
     points: Vec<Vector2<f64>>,
+    /// Where the line ends in view, moved with the body like the points.
+    end: Option<Vector2<f64>>,
     crossroad: bool,
     seen: bool,
 }
@@ -30,6 +32,17 @@ impl LineView {
         floor_points: impl IntoIterator<Item = Vector2<f64>>,
         crossroad: bool,
     ) {
+        self.update_with_end(floor_points, crossroad, None);
+    }
+
+    /// [`LineView::update`] with where the line ends in view (a dead end), floor, body frame.
+    pub fn update_with_end(
+        &mut self,
+        floor_points: impl IntoIterator<Item = Vector2<f64>>,
+        crossroad: bool,
+        end: Option<Vector2<f64>>,
+    ) {
+        self.end = end.filter(|p| p.x > 0.0 && p.norm() < 2.0 && p.iter().all(|v| v.is_finite()));
         self.points.clear();
         self.points.extend(
             floor_points
@@ -44,7 +57,7 @@ impl LineView {
     /// (rad): keep the points where they are on the floor.
     pub fn moved(&mut self, d: Vector2<f64>, turn: f64) {
         let r = Rotation2::new(-turn);
-        for p in &mut self.points {
+        for p in self.points.iter_mut().chain(self.end.as_mut()) {
             *p = r * (*p - d);
         }
     }
@@ -75,6 +88,7 @@ impl LineView {
             None
         };
         Perception {
+            line_end: line.and(self.end),
             line,
             crossroad: self.crossroad,
             moved,

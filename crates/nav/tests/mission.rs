@@ -45,6 +45,7 @@ fn perception(line: Option<LinePoints>, crossroad: bool, g: &GaitCommand) -> Per
         crossroad,
         moved,
         turned_rad,
+        line_end: None,
     }
 }
 
@@ -364,6 +365,88 @@ fn turn_walk_seek_and_stop_on_the_line() {
     );
 }
 
+/// A seek that walks its distance without the line scans for it in place: a line 60° to the
+/// right of the path (seen only when the robot faces within 20° of it) is found by turning, and
+/// the command ends done, facing it. With no line anywhere, the scan turns ±90° and fails.
+#[test]
+fn a_seek_scans_for_a_line_beside_its_path() {
+    let mut m = motion();
+    let mut seek = MotionCommand::new(MotionAction::SeekLine, Some(StopCriterion::LineFound));
+    seek.max_distance_m = Some(0.3);
+    let beside = LinePoints {
+        near: Vector2::new(0.25, 0.0),
+        far: Vector2::new(0.45, 0.0),
+    };
+    for (line_at, found) in [(Some(-60f64.to_radians()), true), (None, false)] {
+        m.start(seek);
+        let (mut g, mut yaw, mut walked) = (GaitCommand::STOP, 0.0f64, 0.0);
+        let (mut most_left, mut most_right) = (0.0f64, 0.0f64);
+        let status = loop {
+            let visible = line_at.is_some_and(|a: f64| (yaw - a).abs() < 20f64.to_radians());
+            let p = perception(visible.then_some(beside), false, &g);
+            yaw += p.turned_rad;
+            walked += p.moved.x;
+            (most_left, most_right) = (most_left.max(yaw), most_right.min(yaw));
+            let out = m.step(&p, DT);
+            g = out.gait;
+            if matches!(out.status, MotionStatus::Done | MotionStatus::Failed(_)) {
+                break out.status;
+            }
+        };
+        assert!((0.3..0.32).contains(&walked), "{walked}");
+        if found {
+            assert_eq!(status, MotionStatus::Done);
+            assert!(
+                (yaw + 60f64.to_radians()).abs() < 20f64.to_radians(),
+                "{yaw}"
+            );
+        } else {
+            assert!(matches!(
+                status,
+                MotionStatus::Failed(MotionFailure::BoundReached { .. })
+            ));
+            assert!(
+                most_left > 1.5 && most_right < -1.5,
+                "{most_left} {most_right}"
+            );
+            assert!(yaw.abs() < 0.05, "back to the original heading: {yaw}");
+        }
+    }
+}
+
+/// A dead end ahead: one goal point where the tape leaves the view at 0.45 m and its end at
+/// 0.2 m. Stopping on the line walks to the tape's nearest point, its end, not to where it
+/// leaves the view.
+#[test]
+fn stopping_on_a_dead_end_stops_at_its_end() {
+    let mut m = motion();
+    let tip = Vector2::new(0.45, 0.02);
+    let end = Vector2::new(0.2, 0.01);
+    let mut p = perception(
+        Some(LinePoints {
+            near: tip,
+            far: tip,
+        }),
+        false,
+        &GaitCommand::STOP,
+    );
+    p.line_end = Some(end);
+    m.step(&p, DT);
+    m.start(MotionCommand::new(MotionAction::StopOnLine, None));
+    let (mut g, mut at) = (GaitCommand::STOP, Vector2::zeros());
+    loop {
+        let p = perception(None, false, &g);
+        at += p.moved;
+        let out = m.step(&p, DT);
+        g = out.gait;
+        if out.status == MotionStatus::Done {
+            break;
+        }
+    }
+    // Independent: the end is the segment's point nearest the robot.
+    assert!((at - end).norm() < 0.012, "{at:?}");
+}
+
 #[test]
 fn invalid_perception_stops_without_panicking() {
     let mut m = motion();
@@ -625,7 +708,8 @@ fn path_management_walks_the_route_and_replans() {
 struct View {
     line: bool,
     crossroad: bool,
-    /// Extra rotation the robot makes this tick (the line bending, a wrong branch), rad.
+    /// Extra rotation the robot makes per metre walked (the line bending, a wrong branch),
+    /// rad/m.
     extra_turn: f64,
 }
 
@@ -644,7 +728,8 @@ fn run_mission(
             line: if v.line { on_line() } else { None },
             crossroad: v.crossroad,
             moved,
-            turned_rad: turned + v.extra_turn,
+            turned_rad: turned + v.extra_turn * moved.x,
+            line_end: None,
         };
         let out = mission.step(&p, DT);
         g = out.gait;
@@ -692,6 +777,28 @@ fn mission_reaches_its_goal_by_crossroad_and_distance() {
     assert!((s - (1.54 + 0.03 + 0.35 + 2.39)).abs() < 0.03, "{s}");
 }
 
+/// The tee's branches come and go from the view while the robot crosses it: a crossroad seen
+/// again during the approach or just after it is the same crossroad, not a new fix, so there
+/// is no second approach and no re-plan.
+#[test]
+fn a_flickering_crossroad_is_one_sighting() {
+    let mut m = test_mission(vec![Goal::Node(3)]);
+    let (status, s) = run_mission(
+        &mut m,
+        |s| View {
+            line: true,
+            crossroad: (1.54..1.75).contains(&s)
+                || (1.80..1.95).contains(&s)
+                || (2.05..2.3).contains(&s),
+            extra_turn: 0.0,
+        },
+        10_000,
+    );
+    assert_eq!(status, MissionStatus::Finished);
+    assert_eq!((m.relocalizations(), m.replans()), (0, 0));
+    assert!((s - (1.54 + 0.03 + 0.35 + 2.39)).abs() < 0.03, "{s}");
+}
+
 /// At the tee 1 the robot takes the chord e east instead of b north, sees the cross 2 where
 /// no crossroad was expected, snaps to node 2 and re-plans 2 → 3 along c.
 #[test]
@@ -708,12 +815,8 @@ fn wrong_branch_relocalizes_and_replans() {
                 line: true,
                 crossroad: (1.99 - 0.45..1.99).contains(&s)
                     || (at_tee + 2.7 - 0.45..at_tee + 2.7).contains(&s),
-                // 0.2 m/s: a quarter turn over 0.3 m.
-                extra_turn: if on_e {
-                    -FRAC_PI_2 * 0.2 * DT / 0.3
-                } else {
-                    0.0
-                },
+                // A quarter turn over 0.3 m.
+                extra_turn: if on_e { -FRAC_PI_2 / 0.3 } else { 0.0 },
             }
         },
         20_000,
@@ -745,14 +848,16 @@ fn under_rotating_walk(cfg: MissionConfig) -> (f64, u32, MissionStatus) {
     let mut g = GaitCommand::STOP;
     let (mut s, mut worst) = (0.0f64, 0.0f64);
     for _ in 0..20_000 {
-        let (moved, _) = odometry(&g);
+        let (moved, rotated) = odometry(&g);
         let turn = hexapod_nav::course::wrap_angle(heading(s + moved.x) - heading(s));
         s += moved.x;
         let p = Perception {
             line: on_line(),
             crossroad: (a_len - 0.45..a_len).contains(&s),
             moved: moved * 0.9,
-            turned_rad: 0.4 * turn,
+            // The gait's own turns in place, and 40 % of the line's bending.
+            turned_rad: rotated + 0.4 * turn,
+            line_end: None,
         };
         let out = m.step(&p, DT);
         g = out.gait;

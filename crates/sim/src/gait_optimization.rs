@@ -10,7 +10,7 @@
 
 use std::time::Instant;
 
-use hexapod_gait::optimize::NelderMead;
+use hexapod_gait::optimize::{Minimum, NelderMead};
 use hexapod_gait::{GaitConfig, GaitError, Generator, SwingProfile};
 use hexapod_kinematics::{GaitCommand, Robot};
 use rayon::prelude::*;
@@ -200,25 +200,47 @@ pub fn optimize(
         2 | 3 => 2,
         _ => 4,
     };
-    let nm = NelderMead {
-        initial_step: 0.005,
+    let mut nm = NelderMead {
+        initial_step: 0.01,
         f_tol: 1e-6,
         x_tol: 1e-5,
         max_evals,
     };
     let mut best = f64::INFINITY;
     let mut done = 0;
-    let m = nm.minimize_batch(
-        |xs: &[Vec<f64>], out: &mut Vec<f64>| {
-            let costs: Vec<f64> = xs.par_iter().map(cost).collect();
-            best = costs.iter().copied().fold(best, f64::min);
-            out.extend(costs);
-            done += xs.len();
-            progress(done, best);
-        },
-        &start,
-        speculate,
-    );
+    let mut x = start.clone();
+    let mut m: Option<Minimum> = None;
+    // The stability penalty makes the cost a step function of the knots, where a simplex can
+    // settle on a ledge; restart from the best point with a fresh simplex while that still
+    // improves and evaluations remain.
+    while done < max_evals {
+        nm.max_evals = max_evals - done;
+        let run = nm.minimize_batch(
+            |xs: &[Vec<f64>], out: &mut Vec<f64>| {
+                let costs: Vec<f64> = xs.par_iter().map(cost).collect();
+                best = costs.iter().copied().fold(best, f64::min);
+                out.extend(costs);
+                done += xs.len();
+                progress(done, best);
+            },
+            &x,
+            speculate,
+        );
+        let improved = m.as_ref().is_none_or(|prev| run.f < prev.f - nm.f_tol);
+        if !improved {
+            break;
+        }
+        x = run.x.clone();
+        m = Some(match m {
+            Some(prev) => Minimum {
+                evals: prev.evals + run.evals,
+                iterations: prev.iterations + run.iterations,
+                ..run
+            },
+            None => run,
+        });
+    }
+    let m = m.expect("at least one run of the optimizer");
     let optimized = measure(robot, gait, &m.x, walk).map_err(|e| e.during("the optimized walk"))?;
     let seed_heights = SwingProfile::default().heights;
     let seed =

@@ -28,6 +28,8 @@
 pub mod camera;
 pub mod contact;
 pub mod gait_optimization;
+mod lanes;
+mod legs;
 pub mod model;
 pub mod performance;
 pub mod rapier;

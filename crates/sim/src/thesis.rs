@@ -15,6 +15,13 @@
 //! coupling is implicit and exact. (Joint torques, used for the servo speed limit and
 //! reported, are those of `x₀`, one step old.)
 //!
+//! # Speed
+//! The legs' pass ([`crate::legs`]) is Newton–Euler in body coordinates fused with the forward
+//! kinematics, run for the six legs side by side in SIMD lanes ([`crate::lanes`]); the
+//! contacts' stiffness and damping enter the solve as one lane-wise sum; the 6×6 system is
+//! solved by block elimination on its 3×3 blocks (two cofactor inverses) rather than a
+//! Cholesky factorization's six dependent square roots. No step allocates.
+//!
 //! # Integrator
 //! Linearly implicit Euler for the body: the contact forces' derivatives with respect to the
 //! body twist (damping D) and position (stiffness K) enter the solve as
@@ -29,11 +36,12 @@ use nalgebra::{Matrix3, Matrix6, UnitQuaternion, Vector2, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
 use hexapod_kinematics::{
-    BodyPose, FrameMotion, IkError, JointAngles, LegId, LegMotion, MassPoint, Robot,
-    SupportPolygon, zmp,
+    BodyPose, FrameMotion, IkError, JointAngles, LegId, MassPoint, Robot, SupportPolygon, zmp,
 };
 
 use crate::contact::{ContactParams, ContactPhase, FootContact};
+use crate::lanes::{Lanes, Vec3s};
+use crate::legs::{Legs, LegsKinematics, LegsWrench};
 use crate::servo::{ServoParams, ServoState};
 
 /// Simulation parameters: step, gravity, servo and contact models.
@@ -212,6 +220,15 @@ pub struct ThesisModel {
     velocity: Vector3<f64>,
     omega: Vector3<f64>,
     servos: [[ServoState; 3]; 6],
+    /// The legs' kinematic and inertial constants and joint limits, as the step uses them.
+    legs: Legs,
+    /// Scratch of the legs' pass.
+    kinematics: LegsKinematics,
+    wrench: LegsWrench,
+    limits: [[(f64, f64); 3]; 6],
+    total_mass: f64,
+    /// The body's inertia about its origin (body axes).
+    body_inertia_origin: Matrix3<f64>,
     feet: [FootContact; 6],
     torques: JointAngles,
     /// Proper acceleration `[a − g; ω̇]` of the body origin, body frame, of the last step.
@@ -233,20 +250,22 @@ struct SpatialInertia {
 }
 
 impl SpatialInertia {
-    fn zero() -> Self {
-        Self {
-            mass: 0.0,
-            moment: Vector3::zeros(),
-            inertia: Matrix3::zeros(),
-        }
-    }
-
     /// Add a body of mass `m`, centre of mass `c` and inertia `ic` about it (frame axes).
     fn add(&mut self, m: f64, c: &Vector3<f64>, ic: &Matrix3<f64>) {
         self.mass += m;
         self.moment += c * m;
         let c2 = c.norm_squared();
         self.inertia += ic + (Matrix3::from_diagonal_element(c2) - c * c.transpose()) * m;
+    }
+
+    /// `[F; τ]` for `x = [a; ω̇]`: `[m a − h × ω̇; h × a + I ω̇]`, the product with
+    /// [`SpatialInertia::matrix`].
+    fn apply(&self, x: &Vector6<f64>) -> Vector6<f64> {
+        let a = x.fixed_rows::<3>(0);
+        let w = x.fixed_rows::<3>(3);
+        let f = a * self.mass - self.moment.cross(&w);
+        let t = self.moment.cross(&a) + self.inertia * w;
+        Vector6::new(f.x, f.y, f.z, t.x, t.y, t.z)
     }
 
     /// The 6×6 matrix mapping `[a; ω̇]` to `[F; τ]` (no velocity terms).
@@ -262,28 +281,96 @@ impl SpatialInertia {
     }
 }
 
-/// Adds `Jᵀ diag(d)_b J` for a point at `r` (body frame), where `diag(d)` is diagonal in world
-/// axes and `rot` is world ← body: J maps the body twist to the point's velocity.
-fn add_point_jacobian(
-    acc: &mut Matrix6<f64>,
-    r: &Vector3<f64>,
-    d: &Vector3<f64>,
-    rot: &Matrix3<f64>,
-) {
-    if d == &Vector3::zeros() {
-        return;
+/// `Σ Jᵀ C J` over the feet at `r` (body frame), where each foot's `C` is diagonal in world
+/// axes with diagonal `d` and `rot` is world ← body: J maps the body twist to the foot point's
+/// velocity, `J = [I, −[r]×]`, so `Jᵀ C J = [[C, −C[r]×], [[r]× C, −[r]× C [r]×]]` with `C` in
+/// body axes.
+fn contact_jacobian(r: &Vec3s, d: &Vec3s, rot: &Matrix3<f64>) -> Matrix6<f64> {
+    // C = Rᵀ diag(d) R = Σᵢ dᵢ uᵢ uᵢᵀ, uᵢ the body-frame direction of world axis i (row i of R).
+    let u: [Vector3<f64>; 3] = std::array::from_fn(|i| rot.row(i).transpose());
+    let d = [d.x, d.y, d.z];
+    let entry = |p: usize, q: usize| {
+        (0..3).fold(Lanes::default(), |acc, i| {
+            acc + d[i] * Lanes::splat(u[i][p] * u[i][q])
+        })
+    };
+    let (xx, yy, zz) = (entry(0, 0), entry(1, 1), entry(2, 2));
+    let (xy, xz, yz) = (entry(0, 1), entry(0, 2), entry(1, 2));
+    let col = |x, y, z| Vec3s { x, y, z };
+    let c = [col(xx, xy, xz), col(xy, yy, yz), col(xz, yz, zz)];
+    // E = C [r]×, column by column ([r]× eⱼ = r × eⱼ), then −[r]× E = E × r column by column.
+    let e = [
+        c[1] * r.z - c[2] * r.y,
+        c[2] * r.x - c[0] * r.z,
+        c[0] * r.y - c[1] * r.x,
+    ];
+    let mut out = Matrix6::zeros();
+    for j in 0..3 {
+        let cj = c[j].sum();
+        let ej = e[j].sum();
+        let fj = e[j].cross(r).sum();
+        for i in 0..3 {
+            out[(i, j)] = cj[i];
+            out[(i, j + 3)] = -ej[i];
+            out[(j + 3, i)] = -ej[i];
+            out[(i + 3, j + 3)] = fj[i];
+        }
     }
-    let cb = rot.transpose() * Matrix3::from_diagonal(d) * rot;
-    let rx = skew(r);
-    // J = [I, −[r]×];  Jᵀ C J = [[C, −C[r]×], [[r]× C, −[r]× C [r]×]]
-    let c_rx = cb * rx;
-    acc.fixed_view_mut::<3, 3>(0, 0).add_assign(&cb);
-    acc.fixed_view_mut::<3, 3>(0, 3).add_assign(&(-c_rx));
-    acc.fixed_view_mut::<3, 3>(3, 0).add_assign(&(rx * cb));
-    acc.fixed_view_mut::<3, 3>(3, 3).add_assign(&(-(rx * c_rx)));
+    out
 }
 
-use std::ops::AddAssign;
+/// Inverse of a symmetric 3×3 matrix if it is positive definite (Sylvester's criterion on
+/// its leading minors), by cofactors.
+fn inverse_spd3(m: &Matrix3<f64>) -> Option<Matrix3<f64>> {
+    let minor2 = m[(0, 0)] * m[(1, 1)] - m[(0, 1)] * m[(0, 1)];
+    let cof = Matrix3::new(
+        m[(1, 1)] * m[(2, 2)] - m[(1, 2)] * m[(1, 2)],
+        m[(0, 2)] * m[(1, 2)] - m[(0, 1)] * m[(2, 2)],
+        m[(0, 1)] * m[(1, 2)] - m[(0, 2)] * m[(1, 1)],
+        0.0,
+        m[(0, 0)] * m[(2, 2)] - m[(0, 2)] * m[(0, 2)],
+        m[(0, 1)] * m[(0, 2)] - m[(0, 0)] * m[(1, 2)],
+        0.0,
+        0.0,
+        minor2,
+    );
+    let det = m[(0, 0)] * cof[(0, 0)] + m[(0, 1)] * cof[(0, 1)] + m[(0, 2)] * cof[(0, 2)];
+    if !(m[(0, 0)] > 0.0 && minor2 > 0.0 && det > 0.0) {
+        return None;
+    }
+    let inv = cof / det;
+    Some(Matrix3::new(
+        inv[(0, 0)],
+        inv[(0, 1)],
+        inv[(0, 2)],
+        inv[(0, 1)],
+        inv[(1, 1)],
+        inv[(1, 2)],
+        inv[(0, 2)],
+        inv[(1, 2)],
+        inv[(2, 2)],
+    ))
+}
+
+/// Solve `A x = b` for a symmetric positive-definite 6×6 `A` (lower triangle read) by block
+/// elimination on its 3×3 blocks: `A₁₁` and the Schur complement `S = A₂₂ − A₂₁ A₁₁⁻¹ A₁₂`,
+/// both inverted by cofactors. `A` is positive definite exactly when both are (Sylvester's
+/// criterion), so `None` when it is not. Two divisions and short dependency chains, where a
+/// Cholesky factorization needs six dependent square roots and divisions.
+fn solve_spd6(a: &Matrix6<f64>, b: &Vector6<f64>) -> Option<Vector6<f64>> {
+    let a11 = a.fixed_view::<3, 3>(0, 0).into_owned();
+    let a21 = a.fixed_view::<3, 3>(3, 0).into_owned();
+    let a22 = a.fixed_view::<3, 3>(3, 3).into_owned();
+    let i11 = inverse_spd3(&a11)?;
+    let k = a21 * i11;
+    let s = a22 - k * a21.transpose();
+    let is = inverse_spd3(&s)?;
+    let b1 = b.fixed_rows::<3>(0).into_owned();
+    let b2 = b.fixed_rows::<3>(3).into_owned();
+    let x2 = is * (b2 - k * b1);
+    let x1 = i11 * (b1 - a21.transpose() * x2);
+    Some(Vector6::new(x1.x, x1.y, x1.z, x2.x, x2.y, x2.z))
+}
 
 impl ThesisModel {
     /// A robot at `pose` with the given joint angles, at rest.
@@ -306,6 +393,11 @@ impl ThesisModel {
         accel
             .fixed_rows_mut::<3>(0)
             .copy_from(&(orientation.inverse() * g));
+        let legs = Legs::new(robot.legs());
+        let limits = robot.legs().each_ref().map(|l| l.links.map(|k| k.limits));
+        let total_mass = robot.total_mass();
+        let b = &robot.body;
+        let body_inertia_origin = b.inertia - skew(&b.com) * skew(&b.com) * b.mass;
         let mut m = Self {
             robot,
             params,
@@ -314,6 +406,12 @@ impl ThesisModel {
             velocity: Vector3::zeros(),
             omega: Vector3::zeros(),
             servos,
+            legs,
+            kinematics: LegsKinematics::default(),
+            wrench: LegsWrench::default(),
+            limits,
+            total_mass,
+            body_inertia_origin,
             feet: [FootContact::default(); 6],
             torques: [[0.0; 3]; 6],
             accel,
@@ -361,6 +459,7 @@ impl ThesisModel {
         let g = self.params.gravity_m_s2;
         let rot = *self.orientation.to_rotation_matrix().matrix();
         let rot_t = rot.transpose();
+        let position0 = self.position;
         let omega = self.omega;
         let base = FrameMotion {
             omega,
@@ -368,9 +467,6 @@ impl ThesisModel {
             accel: self.accel.fixed_rows::<3>(0).into_owned(),
         };
 
-        let mut legs_inertia = SpatialInertia::zero();
-        let mut damping = Matrix6::zeros();
-        let mut stiffness = Matrix6::zeros();
         let mut wrench = Vector6::zeros();
         let mut link_com = [Vector3::zeros(); 18];
         let mut link_acc = [Vector3::zeros(); 18];
@@ -378,74 +474,94 @@ impl ThesisModel {
         let mut foot_positions = [Vector3::zeros(); 6];
         let mut foot_forces = [Vector3::zeros(); 6];
         let mut in_contact = [false; 6];
+        let body_v = rot_t * self.velocity;
 
-        for (i, leg) in self.robot.legs().iter().enumerate() {
-            let q: [f64; 3] = std::array::from_fn(|j| self.servos[i][j].angle);
-            let qd: [f64; 3] = std::array::from_fn(|j| self.servos[i][j].velocity);
-            // Servo step k → k+1; the realised acceleration drives this step's dynamics.
-            let mut qdd = [0.0; 3];
+        // Servo step k → k+1; the realised acceleration drives this step's dynamics, on the
+        // kinematics of the angles and rates at k.
+        let mut q = [[0.0; 3]; 6];
+        let mut qd = [[0.0; 3]; 6];
+        let mut qdd = [[0.0; 3]; 6];
+        for i in 0..6 {
             for j in 0..3 {
-                qdd[j] = self.servos[i][j].step(
+                let servo = &mut self.servos[i][j];
+                q[i][j] = servo.angle;
+                qd[i][j] = servo.velocity;
+                qdd[i][j] = servo.step(
                     &self.params.servo,
                     targets[i][j],
-                    leg.links[j].limits,
+                    self.limits[i][j],
                     self.torques[i][j],
                     dt,
                 );
             }
-            let transforms = leg.link_transforms(&q);
-            let frames = leg.frames_from(&transforms);
-            let mount_rot = leg.mount.rotation.matrix();
-            let mount_pos = leg.mount.translation.vector;
-            let foot_b = mount_pos + mount_rot * frames.foot;
-            let foot_rel_v = mount_rot * leg.foot_velocity_from(&frames, &qd);
-            let foot_w = self.position + rot * foot_b;
-            let foot_v = self.velocity + rot * (omega.cross(&foot_b) + foot_rel_v);
+        }
+        let kin = &mut self.kinematics;
+        self.legs.kinematics(&q, &qd, kin);
+
+        // The feet: world position and velocity (the body's motion carries the foot point,
+        // the joints move it), contact forces, and the contacts' derivatives for the solve.
+        let foot_b = kin.foot;
+        let carried = Vec3s::splat(&body_v) + Vec3s::splat(&omega).cross(&foot_b);
+        let foot_w = Vec3s::splat(&self.position) + foot_b.rotated(&rot);
+        let foot_v = (carried + kin.foot_velocity).rotated(&rot);
+        let mut foot_forces_b = Vec3s::default();
+        let mut implicit_diag = Vec3s::default();
+        let mut stiffness_diag = Vec3s::default();
+        for i in 0..6 {
             let cf = self.feet[i].update(
                 &self.params.contact,
-                &foot_w,
-                &foot_v,
+                &foot_w.get(i),
+                &foot_v.get(i),
                 self.params.floor_z_m,
             );
-            foot_positions[i] = foot_w;
+            foot_positions[i] = foot_w.get(i);
             foot_forces[i] = cf.force;
+            foot_forces_b.set(i, &(rot_t * cf.force));
             in_contact[i] = self.feet[i].phase == ContactPhase::Contact;
+            implicit_diag.set(i, &(cf.damping * dt + cf.stiffness * (dt * dt)));
+            stiffness_diag.set(i, &(cf.stiffness * dt));
+        }
+        // (T D + T² K) and T K J ν in body axes: the springs' force for the body-carried foot
+        // velocity.
+        let implicit = contact_jacobian(&foot_b, &implicit_diag, &rot);
+        let spring = carried
+            .rotated(&rot)
+            .component_mul(&stiffness_diag)
+            .rotated(&rot_t);
+        let mut stiffness_twist = Vector6::zeros();
+        stiffness_twist
+            .fixed_rows_mut::<3>(0)
+            .copy_from(&spring.sum());
+        stiffness_twist
+            .fixed_rows_mut::<3>(3)
+            .copy_from(&foot_b.cross(&spring).sum());
 
-            let d = self.robot.leg_dynamics_with(
-                leg.id,
-                &transforms,
-                &LegMotion { q, qd, qdd },
-                &base,
-                &(rot_t * cf.force),
-            );
-            self.torques[i] = d.torques;
-            let f = d.force_on_base;
-            let tau = d.torque_on_base + mount_pos.cross(&f);
-            wrench.fixed_rows_mut::<3>(0).add_assign(&f);
-            wrench.fixed_rows_mut::<3>(3).add_assign(&tau);
-
+        let d = &mut self.wrench;
+        kin.dynamics(&self.legs, &qd, &qdd, &base, &foot_forces_b, d);
+        let legs_inertia = kin.inertia(&self.legs);
+        let legs_inertia = SpatialInertia {
+            mass: legs_inertia.mass,
+            moment: legs_inertia.moment,
+            inertia: legs_inertia.inertia,
+        };
+        wrench.fixed_rows_mut::<3>(0).copy_from(&d.force.sum());
+        wrench.fixed_rows_mut::<3>(3).copy_from(&d.torque.sum());
+        for i in 0..6 {
+            self.torques[i] = [d.torques[0].0[i], d.torques[1].0[i], d.torques[2].0[i]];
             for k in 0..3 {
-                let mp = &leg.links[k].mass;
-                let r_bk = mount_rot * frames.links[k].rotation.matrix();
-                let c_b = mount_pos
-                    + mount_rot * (frames.links[k] * nalgebra::Point3::from(mp.com)).coords;
-                legs_inertia.add(mp.mass, &c_b, &(r_bk * mp.inertia * r_bk.transpose()));
-                link_com[3 * i + k] = c_b;
-                link_acc[3 * i + k] = d.link_com_accel[k];
-                link_mass[3 * i + k] = mp.mass;
+                link_com[3 * i + k] = kin.com[k].get(i);
+                link_acc[3 * i + k] = d.com_accel[k].get(i);
+                link_mass[3 * i + k] = self.legs.mass(k).0[i];
             }
-            add_point_jacobian(&mut damping, &foot_b, &cf.damping, &rot);
-            add_point_jacobian(&mut stiffness, &foot_b, &cf.stiffness, &rot);
         }
 
         // The legs' inertia enters with their reaction at the old acceleration.
-        let legs_reaction = legs_inertia.matrix() * self.accel;
+        let legs_reaction = legs_inertia.apply(&self.accel);
         let body = &self.robot.body;
         let mut whole = legs_inertia;
         whole.add(body.mass, &body.com, &body.inertia);
-        let mass = whole.matrix();
         let c = body.com;
-        let i_o = body.inertia - skew(&c) * skew(&c) * body.mass;
+        let i_o = &self.body_inertia_origin;
         let mut bias = Vector6::zeros();
         bias.fixed_rows_mut::<3>(0)
             .copy_from(&(omega.cross(&omega.cross(&c)) * body.mass));
@@ -455,16 +571,11 @@ impl ThesisModel {
         gravity
             .fixed_rows_mut::<3>(0)
             .copy_from(&(rot_t * Vector3::new(0.0, 0.0, -g)));
-        let mut twist = Vector6::zeros();
-        twist
-            .fixed_rows_mut::<3>(0)
-            .copy_from(&(rot_t * self.velocity));
-        twist.fixed_rows_mut::<3>(3).copy_from(&omega);
 
         // True acceleration x (body axes): (M + T D + T² K) x = f_p + M G − T K ν.
-        let rhs = wrench + legs_reaction - bias + mass * gravity - stiffness * twist * dt;
-        let lhs = mass + damping * dt + stiffness * (dt * dt);
-        let x = lhs.cholesky().map(|ch| ch.solve(&rhs)).ok_or_else(|| {
+        let rhs = wrench + legs_reaction - bias + whole.apply(&gravity) - stiffness_twist;
+        let lhs = whole.matrix() + implicit;
+        let x = solve_spd6(&lhs, &rhs).ok_or_else(|| {
             self.diverged_at(
                 self.state.step + 1,
                 "body",
@@ -500,14 +611,14 @@ impl ThesisModel {
         let w_dot = new_accel.fixed_rows::<3>(3).into_owned();
         bodies[0] = MassPoint {
             mass: body.mass,
-            position: self.state.pose.position + self.state.orientation * c,
+            position: position0 + rot * c,
             accel: rot * (a_p + w_dot.cross(&c) + omega.cross(&omega.cross(&c))) + grav_w,
         };
         for k in 0..18 {
             let acc_b = link_acc[k] + d_lin + d_ang.cross(&link_com[k]);
             bodies[k + 1] = MassPoint {
                 mass: link_mass[k],
-                position: self.state.pose.position + self.state.orientation * link_com[k],
+                position: position0 + rot * link_com[k],
                 accel: rot * acc_b + grav_w,
             };
         }
@@ -570,10 +681,10 @@ impl ThesisModel {
             return Err(diverged("body", "position or velocity is not finite"));
         }
         let body = &self.robot.body;
-        let energy = 0.5 * self.robot.total_mass() * s.velocity.norm_squared()
+        let energy = 0.5 * self.total_mass * s.velocity.norm_squared()
             + 0.5 * s.angular_velocity.dot(&(body.inertia * s.angular_velocity));
         // A 2.6 kg robot has no business with more than ~100 J of kinetic energy (≈ 9 m/s).
-        let limit = 40.0 * self.robot.total_mass();
+        let limit = 40.0 * self.total_mass;
         if energy > limit {
             return Err(diverged(
                 "body",
@@ -593,5 +704,42 @@ impl ThesisModel {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The block solve against nalgebra's Cholesky on random SPD matrices scaled like the
+        /// body's (kg against kg·m²), and rejection of indefinite ones.
+        #[test]
+        fn block_solve_matches_cholesky(
+            entries in prop::collection::vec(-1.0f64..1.0, 36),
+            rhs in prop::collection::vec(-10.0f64..10.0, 6),
+            shift in -0.5f64..2.0,
+        ) {
+            let g = Matrix6::from_iterator(entries);
+            let scale = Matrix6::from_diagonal(&Vector6::new(1.6, 1.6, 1.6, 0.06, 0.06, 0.06));
+            let a = scale * (g * g.transpose() + Matrix6::identity() * shift) * scale;
+            let b = Vector6::from_iterator(rhs);
+            match (a.cholesky(), solve_spd6(&a, &b)) {
+                (Some(ch), Some(x)) => {
+                    let reference = ch.solve(&b);
+                    let cond = a.norm() * a.try_inverse().unwrap().norm();
+                    let err = (x - reference).norm() / reference.norm().max(1e-300);
+                    prop_assert!(err < 1e-13 * cond.max(1.0), "{err} (cond {cond})");
+                }
+                (None, None) => {}
+                (ch, x) => prop_assert!(
+                    false,
+                    "Cholesky {} but the block solve {}",
+                    if ch.is_some() { "succeeds" } else { "fails" },
+                    if x.is_some() { "succeeds" } else { "fails" }
+                ),
+            }
+        }
     }
 }

@@ -88,6 +88,10 @@ pub struct Detection {
     pub goals: Vec<Vector2<f64>>,
     /// The same goal points in input-frame pixels.
     pub goals_input: Vec<Vector2<f64>>,
+    /// Where the line ends inside the frame (a dead end in view), processed-frame px, and the
+    /// same in input-frame px.
+    pub line_ends: Vec<Vector2<f64>>,
+    pub line_ends_input: Vec<Vector2<f64>>,
 }
 
 impl Detection {
@@ -214,6 +218,15 @@ impl Detector {
         d.goals_input.extend(
             self.reference
                 .goals
+                .iter()
+                .map(|g| g * scale + Vector2::repeat(offset)),
+        );
+        d.line_ends.clear();
+        d.line_ends.extend_from_slice(&self.reference.line_ends);
+        d.line_ends_input.clear();
+        d.line_ends_input.extend(
+            self.reference
+                .line_ends
                 .iter()
                 .map(|g| g * scale + Vector2::repeat(offset)),
         );

@@ -151,6 +151,10 @@ pub struct Reference {
     pub chain_ends: Vec<ChainEnd>,
     /// Goal points, px of the processed frame: where the line leaves the image.
     pub goals: Vec<Vector2<f64>>,
+    /// Where a line that leaves the image ends inside it (a dead end in view), px of the
+    /// processed frame: the mean of the free ends, inside the frame, of the two edges that
+    /// pair into one of its goal points — as a goal is the mean of their ends on the border.
+    pub line_ends: Vec<Vector2<f64>>,
     /// The chain ends on the border that may pair into goals: point, chain, gradient
     /// direction of their edge.
     pub border_ends: Vec<(Vector2<f64>, usize, Direction)>,
@@ -208,6 +212,7 @@ impl Reference {
             + cap(&self.chain_members)
             + cap(&self.chain_ends)
             + cap(&self.goals)
+            + cap(&self.line_ends)
             + cap(&self.border_ends)
             + cap(&self.stack)
             + cap(&self.member_s)
@@ -547,6 +552,7 @@ impl Reference {
     /// mean is a goal point. Free ends inside the frame (a dead end, a gap) are not goals.
     pub fn goals(&mut self, w: usize, h: usize, border: f64, max_pair: f64) {
         self.goals.clear();
+        self.line_ends.clear();
         self.border_ends.clear();
         let (wf, hf) = ((w as f64 - 1.0).max(0.0), (h as f64 - 1.0).max(0.0));
         for (ci, c) in self.chains.iter().enumerate() {
@@ -590,7 +596,41 @@ impl Reference {
             self.used[j] = true;
             self.goals
                 .push((self.border_ends[i].0 + self.border_ends[j].0) / 2.0);
+            let (ci, cj) = (self.border_ends[i].1, self.border_ends[j].1);
+            if ci != cj
+                && let Some(end) = self.inner_end_pair(ci, cj, wf, hf, border, max2)
+            {
+                self.line_ends.push(end);
+            }
         }
+    }
+
+    /// The closest pair of free ends of chains `ci` and `cj` that are not on the border (at
+    /// most `max2` px² apart): their mean, where the tape the two edges bracket ends.
+    fn inner_end_pair(
+        &self,
+        ci: usize,
+        cj: usize,
+        wf: f64,
+        hf: f64,
+        border: f64,
+        max2: f64,
+    ) -> Option<Vector2<f64>> {
+        let inner = |c: usize| {
+            self.chain_ends[self.chains[c].ends.clone()]
+                .iter()
+                .filter(move |e| onto_border(e, wf, hf, border).is_none())
+        };
+        let mut best: Option<(f64, Vector2<f64>)> = None;
+        for a in inner(ci) {
+            for b in inner(cj) {
+                let d2 = (a.at - b.at).norm_squared();
+                if d2 <= max2 && best.is_none_or(|(d, _)| d2 < d) {
+                    best = Some((d2, (a.at + b.at) / 2.0));
+                }
+            }
+        }
+        best.map(|(_, p)| p)
     }
 }
 

@@ -183,6 +183,26 @@ fn dead_end_gives_one_goal() {
     let goals = check(&s, 1.5);
     assert_eq!(goals.len(), 1);
     assert!(goals[0].y > 68.0, "the exit at the bottom: {goals:?}");
+    // The tape ends at (90, 60) input px: (44.75, 29.75) processed.
+    let mut det = Detector::new(DetectorConfig::default()).unwrap();
+    let d = det.detect(&s.render(), W, H, 0.0).unwrap();
+    assert_eq!(d.line_ends.len(), 1, "{:?}", d.line_ends);
+    let end = d.line_ends[0];
+    assert!((end - v(44.75, 29.75)).norm() <= 1.5, "{end:?}");
+    assert!((d.line_ends_input[0] - (end * 2.0 + Vector2::repeat(0.5))).norm() < 1e-12);
+}
+
+#[test]
+fn a_line_through_the_frame_has_no_end() {
+    for s in [
+        Scene::new(W, H, WHITE).tape(Tape::straight(v(88.0, 71.0), 80.0, 5.0)),
+        Scene::new(W, H, GREY).tape(Tape::arc(v(176.0, 143.0), 90.0, 180.0, 270.0, 5.0)),
+    ] {
+        let mut det = Detector::new(DetectorConfig::default()).unwrap();
+        let d = det.detect(&s.realistic(7).render(), W, H, 0.0).unwrap();
+        assert_eq!(d.goals.len(), 2, "{:?}", d.goals);
+        assert!(d.line_ends.is_empty(), "{:?}", d.line_ends);
+    }
 }
 
 #[test]

@@ -33,7 +33,7 @@ def mission(goals: Optional[Sequence[Union[int, str]]] = None, start: int = 0,
             course_toml: Optional[str] = None, robot_toml: Optional[str] = None,
             gait_toml: Optional[str] = None, model: str = "thesis",
             sim_dt: Optional[float] = None, stick_slip: bool = False,
-            step_length: float = 0.06, control_hz: float = 50.0,
+            step_length: float = 0.05, control_hz: float = 50.0,
             image_hz: float = 2.0) -> dict:
     """Run the autonomous mission in simulation, as ``hexapodd --sim`` does.
 

@@ -16,6 +16,7 @@ def detect(image, downsample: bool = True, luminance: bool = False) -> dict:
     """Detect the line in an H×W×3 uint8 RGB (or H×W grey uint8) image.
 
     Returns a dict: ``goals`` and ``goals_input`` (K×2 px, processed and input image),
+    ``line_ends`` and ``line_ends_input`` (where the line ends inside the frame, a dead end),
     ``crossroad``, ``no_line``, ``thresholds``, and the stages ``intensity``, ``smoothed``,
     ``magnitude``, ``directions``, ``classes`` (0 none, 1 weak, 2 strong), ``edges``,
     ``labels`` (cluster per pixel, −1 none), ``segments`` (S×4: ax, ay, bx, by),
