@@ -71,7 +71,10 @@ fn detect<'py>(
     out.set_item("goals", points(&d.goals).into_pyarray(py))?;
     out.set_item("goals_input", points(&d.goals_input).into_pyarray(py))?;
     out.set_item("line_ends", points(&d.line_ends).into_pyarray(py))?;
-    out.set_item("line_ends_input", points(&d.line_ends_input).into_pyarray(py))?;
+    out.set_item(
+        "line_ends_input",
+        points(&d.line_ends_input).into_pyarray(py),
+    )?;
     out.set_item("crossroad", d.crossroad())?;
     out.set_item("no_line", d.no_line())?;
     out.set_item("thresholds", (d.low, d.high))?;
