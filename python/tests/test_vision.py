@@ -51,7 +51,8 @@ def test_a_dead_end_in_view_has_a_line_end():
     d = vision.detect(img)
     assert d["goals"].shape == (1, 2)
     assert d["line_ends"].shape == (1, 2)
-    np.testing.assert_allclose(d["line_ends_input"][0], [85.5, 60.0], atol=3.0)
+    # The tape's side edges stop short of its square corners by about the blur's reach.
+    np.testing.assert_allclose(d["line_ends_input"][0], [85.5, 60.0], atol=5.0)
 
 
 def test_a_frame_without_a_line_says_so():
