@@ -97,7 +97,9 @@ impl Controller {
 
     /// This period's mission decision and gait output (its `joints` are the targets to send).
     pub fn step(&mut self, dt: f64) -> Result<(MissionOutput, &GaitOutput)> {
-        let perception = self.view.perception(self.moved, self.turned);
+        let perception =
+            self.view
+                .perception_aimed(self.moved, self.turned, self.mission.far_point_aim_rad());
         let out = self.mission.step(&perception, dt);
         let g = self.gait.step(&out.gait, dt).context("gait")?;
         self.swinging = g.swinging;

@@ -399,6 +399,12 @@ struct TapeTrack {
 /// The length over which the gait's and the tape's turning are compared, m.
 const DISCREPANCY_WINDOW_M: f64 = 0.5;
 
+/// Leaving a junction: a branch within this angle of the robot's is its neighbour, rad; the
+/// far point is looked for away from it by at most this angle, rad, over this distance, m.
+const AIM_NEIGHBOUR_RAD: f64 = 1.0;
+const AIM_MAX_RAD: f64 = 0.3;
+const AIM_DISTANCE_M: f64 = 0.6;
+
 /// A crossroad seen again within this distance of its fix is the same sighting, m (the
 /// camera's view reaches 0.48 m ahead, and a junction's branches stay in view about as far past
 /// it).
@@ -986,6 +992,47 @@ impl Mission {
             self.course.arrival_heading(t.edge, t.to)
         } else {
             None
+        }
+    }
+
+    /// Where the far point of the line should be looked for (rad, body frame, positive left):
+    /// leaving a crossroad along an edge with a neighbouring branch within
+    /// [`AIM_NEIGHBOUR_RAD`] of it, away from that neighbour by half their angle (at most
+    /// [`AIM_MAX_RAD`]) for the first [`AIM_DISTANCE_M`]; otherwise straight ahead. The two
+    /// branches leave the junction side by side, and a heading a little off would take the
+    /// tracker onto the neighbour; which side of it its own branch lies on does not depend on
+    /// the heading.
+    pub fn far_point_aim_rad(&self) -> f64 {
+        let Some(t) = self.traversal else {
+            return 0.0;
+        };
+        let c = &self.course;
+        let following = self.motion.command().action == MotionAction::FollowLine;
+        if !following
+            || self.approaching
+            || self.localization.node() != t.from
+            || self.localization.since_fix_m > AIM_DISTANCE_M
+            || !c.is_crossroad(t.from)
+        {
+            return 0.0;
+        }
+        let Some(own) = c.departure_heading(t.edge, t.from) else {
+            return 0.0;
+        };
+        let neighbour = c
+            .edges
+            .iter()
+            .enumerate()
+            .filter(|(i, e)| {
+                *i != t.edge && e.tape.is_some() && (e.from == t.from || e.to == t.from)
+            })
+            .filter_map(|(i, _)| c.departure_heading(i, t.from))
+            .map(|h| wrap_angle(h - own))
+            .filter(|d| d.abs() < AIM_NEIGHBOUR_RAD)
+            .min_by(|a, b| a.abs().total_cmp(&b.abs()));
+        match neighbour {
+            Some(d) => -d.signum() * (d.abs() / 2.0).min(AIM_MAX_RAD),
+            None => 0.0,
         }
     }
 

@@ -70,6 +70,14 @@ impl LineView {
     /// The mission's perception: near point P1 = the goal nearest the robot, far point P2 = of
     /// the others the one most nearly straight ahead (the same point when only one is seen).
     pub fn perception(&self, moved: Vector2<f64>, turned: f64) -> Perception {
+        self.perception_aimed(moved, turned, 0.0)
+    }
+
+    /// [`LineView::perception`] with the far point the one most nearly in the direction `aim`
+    /// (rad, body frame, positive left) rather than straight ahead: leaving a junction, the
+    /// mission leans the choice towards its branch's side (see
+    /// [`crate::mission::Mission::far_point_aim_rad`]).
+    pub fn perception_aimed(&self, moved: Vector2<f64>, turned: f64, aim: f64) -> Perception {
         let line = if self.seen && !self.points.is_empty() {
             let near = *self
                 .points
@@ -80,7 +88,11 @@ impl LineView {
                 .points
                 .iter()
                 .filter(|p| (**p - near).norm() > 1e-6)
-                .min_by(|a, b| a.y.atan2(a.x).abs().total_cmp(&b.y.atan2(b.x).abs()))
+                .min_by(|a, b| {
+                    (a.y.atan2(a.x) - aim)
+                        .abs()
+                        .total_cmp(&(b.y.atan2(b.x) - aim).abs())
+                })
                 .copied()
                 .unwrap_or(near);
             Some(LinePoints { near, far })
@@ -105,6 +117,25 @@ mod tests {
         let mut v = LineView::new();
         v.update(points.iter().copied(), false);
         v
+    }
+
+    #[test]
+    fn an_aim_leans_the_far_point_choice() {
+        let v = view(&[
+            Vector2::new(0.2, 0.0),
+            Vector2::new(0.45, 0.12),
+            Vector2::new(0.45, -0.1),
+        ]);
+        let far = |aim: f64| {
+            v.perception_aimed(Vector2::zeros(), 0.0, aim)
+                .line
+                .unwrap()
+                .far
+        };
+        // Straight ahead the right-hand point is nearer in angle; aimed left, the left one.
+        assert_eq!(far(0.0), Vector2::new(0.45, -0.1));
+        assert_eq!(far(0.3), Vector2::new(0.45, 0.12));
+        assert_eq!(far(-0.3), Vector2::new(0.45, -0.1));
     }
 
     #[test]

@@ -986,3 +986,42 @@ fn missions_refuse_unknown_or_unreachable_goals() {
         Err(MissionFailure::UnknownStart(77))
     ));
 }
+
+/// Leaving node 15 on O, the branch K leaves 33° to the left of it: the tracker's far point is
+/// looked for half that to the right while the robot crosses the junction, and straight ahead
+/// again beyond it. Angles from the course file (an independent computation of the two
+/// tapes' departure directions).
+#[test]
+fn leaving_a_junction_the_far_point_leans_away_from_the_neighbouring_branch() {
+    let c = Arc::new(Course::seed());
+    let mut m = Mission::new(
+        c.clone(),
+        15,
+        vec![Goal::Node(16)],
+        MissionConfig::default(),
+    )
+    .unwrap();
+    let dir = |from: [f64; 2], to: [f64; 2]| (to[1] - from[1]).atan2(to[0] - from[0]);
+    let o = dir([1.9, 9.7], [-0.5, 8.37]);
+    let k = dir([1.9, 9.7], [1.13, 8.25]);
+    let expected = -((k - o) / 2.0).min(0.3);
+    assert!(expected < -0.25, "{expected}");
+    let mut g = GaitCommand::STOP;
+    let mut aims = Vec::new();
+    for _ in 0..2000 {
+        let out = m.step(&perception(on_line(), false, &g), DT);
+        g = out.gait;
+        if m.motion_command().action == MotionAction::FollowLine {
+            aims.push(m.far_point_aim_rad());
+        }
+        if aims.len() > 500 {
+            break;
+        }
+    }
+    assert!(
+        (aims[0] - expected).abs() < 1e-9,
+        "{} vs {expected}",
+        aims[0]
+    );
+    assert_eq!(*aims.last().unwrap(), 0.0, "beyond the junction");
+}
