@@ -102,6 +102,11 @@ pub struct MotionConfig {
     pub turn_tolerance_rad: f64,
     /// A stop on the line is complete within this distance, m.
     pub stop_tolerance_m: f64,
+    /// Stride when stepping straight sideways (stopping on a line beside the robot), m per
+    /// step: the tripod's support triangles are narrow across the body, and its ZMP leaves
+    /// them beyond about 0.03 m (the thesis model, open loop: 0.05 m sideways tips for 0.14 s
+    /// at a time, 0.03 m never).
+    pub side_step_length_m: f64,
     /// The line counts as found once seen this long, s.
     pub line_confirm_s: f64,
     /// The line counts as lost once unseen this long, s.
@@ -130,6 +135,7 @@ impl Default for MotionConfig {
             turn_rotation_rad: tracker.max_rotation_rad,
             turn_tolerance_rad: 0.02,
             stop_tolerance_m: 0.01,
+            side_step_length_m: 0.03,
             line_confirm_s: 0.15,
             line_lost_s: 0.3,
             crossroad_confirm_s: 0.15,
@@ -437,7 +443,15 @@ impl MotionManager {
         let walk = GaitCommand::forward(self.cfg.walk_step_length_m);
         let gait = match self.command.action {
             MotionAction::FollowLine => match p.line {
-                Some(l) => self.tracker.step(l.near, l.far, dt),
+                Some(l) => {
+                    let g = self.tracker.step(l.near, l.far, dt);
+                    GaitCommand {
+                        step_length: g
+                            .step_length
+                            .min(self.stable_step(g.direction) * (1.0 - 0.5 * g.rotation.abs())),
+                        ..g
+                    }
+                }
                 None if self.line.off_s < self.cfg.line_lost_s => self.last_gait,
                 None => return self.begin_search(),
             },
@@ -458,9 +472,10 @@ impl MotionManager {
                 if left <= self.cfg.stop_tolerance_m {
                     return self.finish(MotionStatus::Done);
                 }
+                let direction = target.y.atan2(target.x);
                 GaitCommand {
-                    step_length: self.cfg.walk_step_length_m.min(left),
-                    direction: target.y.atan2(target.x),
+                    step_length: self.stable_step(direction).min(left),
+                    direction,
                     rotation: 0.0,
                 }
             }
@@ -476,6 +491,21 @@ impl MotionManager {
             gait,
             status: MotionStatus::Running,
         }
+    }
+
+    /// The walking stride in `direction` (rad, body frame): the tripod's support triangles are
+    /// long along the body and narrow across it, so sideways steps are kept within
+    /// [`MotionConfig::side_step_length_m`], on an ellipse between it and the forward stride.
+    /// Following the line, the stride is also shortened by half the fraction of a radian the
+    /// step turns: the thesis model, open loop, tips for 0.14 s at a time at 0.05 m, 0.15 rad
+    /// left of straight, turning 0.15 rad a step, and never at 0.045 m turning 0.2 rad.
+    fn stable_step(&self, direction: f64) -> f64 {
+        let (a, b) = (
+            self.cfg.walk_step_length_m,
+            self.cfg.side_step_length_m.min(self.cfg.walk_step_length_m),
+        );
+        let (s, c) = direction.sin_cos();
+        1.0 / ((c / a).powi(2) + (s / b).powi(2)).sqrt()
     }
 
     fn begin_search(&mut self) -> MotionOutput {

@@ -447,6 +447,48 @@ fn stopping_on_a_dead_end_stops_at_its_end() {
     assert!((at - end).norm() < 0.012, "{at:?}");
 }
 
+/// The stride is kept where the tripod stays statically stable: sideways steps (stopping on a
+/// line beside the robot) within 0.03 m, and following a line that turns, shortened by half
+/// the fraction of a radian each step turns — against the stable walks measured open loop on
+/// the thesis model (0.05 m ahead, 0.03 m sideways, 0.045 m turning 0.2 rad).
+#[test]
+fn strides_stay_within_the_tripods_stable_walks() {
+    let mut m = motion();
+    // A line beside the robot, to its left: stop on it, stepping sideways.
+    let beside = LinePoints {
+        near: Vector2::new(0.0, 0.2),
+        far: Vector2::new(0.3, 0.2),
+    };
+    m.step(&perception(Some(beside), false, &GaitCommand::STOP), DT);
+    m.start(MotionCommand::new(MotionAction::StopOnLine, None));
+    let out = m.step(&perception(None, false, &GaitCommand::STOP), DT);
+    assert!(
+        (out.gait.direction - FRAC_PI_2).abs() < 1e-9,
+        "{:?}",
+        out.gait
+    );
+    assert!((out.gait.step_length - 0.03).abs() < 1e-9, "{:?}", out.gait);
+    // A line bending away to the left: the tracker turns, the stride shortens with it.
+    let mut m = motion();
+    m.start(MotionCommand::new(MotionAction::FollowLine, None));
+    let bend = LinePoints {
+        near: Vector2::new(0.2, 0.0),
+        far: Vector2::new(0.4, 0.2),
+    };
+    let ahead = MotionConfig::default().walk_step_length_m;
+    let mut g = GaitCommand::STOP;
+    for _ in 0..200 {
+        g = m.step(&perception(Some(bend), false, &g), DT).gait;
+        let (s, c) = g.direction.sin_cos();
+        let ellipse = 1.0 / ((c / ahead).powi(2) + (s / 0.03).powi(2)).sqrt();
+        assert!(
+            g.step_length <= ellipse * (1.0 - g.rotation.abs()) + 1e-12,
+            "{g:?}"
+        );
+    }
+    assert!(g.rotation > 0.1 && g.step_length < 0.92 * ahead, "{g:?}");
+}
+
 #[test]
 fn invalid_perception_stops_without_panicking() {
     let mut m = motion();
