@@ -291,7 +291,10 @@ fn the_main_job_reaches_every_goal_of_the_seed_course() {
     assert_eq!(v["goals_total"], 4, "{text}");
     assert!(v["tape_distance_mean_m"].as_f64().unwrap() < 0.03, "{text}");
     // Never a negative ZMP margin for longer than 50 ms (at the 50 Hz control rate).
-    assert!(v["zmp_negative_longest_s"].as_f64().unwrap() <= 0.05, "{text}");
+    assert!(
+        v["zmp_negative_longest_s"].as_f64().unwrap() <= 0.05,
+        "{text}"
+    );
     assert_eq!(v["deadline_misses"], 0, "{text}");
     // The seed's route lengths (§14.4.2: 20.4 m to node 8, then on to 15, 11 and 16) are
     // 43.9 m node to node; the body walks a little more (turns on the plates, searches).

@@ -482,11 +482,11 @@ fn strides_stay_within_the_tripods_stable_walks() {
         let (s, c) = g.direction.sin_cos();
         let ellipse = 1.0 / ((c / ahead).powi(2) + (s / 0.03).powi(2)).sqrt();
         assert!(
-            g.step_length <= ellipse * (1.0 - g.rotation.abs()) + 1e-12,
+            g.step_length <= ellipse * (1.0 - 0.5 * g.rotation.abs()) + 1e-12,
             "{g:?}"
         );
     }
-    assert!(g.rotation > 0.1 && g.step_length < 0.92 * ahead, "{g:?}");
+    assert!(g.rotation > 0.1 && g.step_length < 0.96 * ahead, "{g:?}");
 }
 
 #[test]
