@@ -11,11 +11,12 @@
 //! The legs are data-parallel: every quantity is stored for the six legs side by side
 //! ([`crate::lanes`]) and every operation works on all six at once.
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Matrix3;
 
 use hexapod_kinematics::{FrameMotion, LegModel};
 
 use crate::lanes::{Lanes, Mat3s, N, Vec3s};
+use crate::thesis::SpatialInertia;
 
 /// The six legs' constants as the fused pass uses them.
 #[derive(Debug, Clone, Copy)]
@@ -63,15 +64,6 @@ pub(crate) struct LegsWrench {
     pub torque: Vec3s,
     /// Proper acceleration (`a − g`) of each link's centre of mass, body frame.
     pub com_accel: [Vec3s; 3],
-}
-
-/// The legs' links as one rigid body about the body origin, body axes: total mass, first
-/// moment `Σ m c` and rotational inertia `Σ (I_c + m (cᵀc 1 − c cᵀ))`.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct LegsInertia {
-    pub mass: f64,
-    pub moment: Vector3<f64>,
-    pub inertia: Matrix3<f64>,
 }
 
 impl Legs {
@@ -209,7 +201,7 @@ impl LegsKinematics {
     }
 
     /// The links of all legs as one rigid body about the body origin.
-    pub fn inertia(&self, legs: &Legs) -> LegsInertia {
+    pub fn inertia(&self, legs: &Legs) -> SpatialInertia {
         let mut mass = Lanes::default();
         let mut moment = Vec3s::default();
         let mut inertia = Mat3s::default();
@@ -239,7 +231,7 @@ impl LegsKinematics {
                 inertia.0[j] += self.inertia[k].0[j] + (unit[j] - c * cols[j]) * m;
             }
         }
-        LegsInertia {
+        SpatialInertia {
             mass: mass.sum(),
             moment: moment.sum(),
             inertia: Matrix3::from_columns(&inertia.0.map(|c| c.sum())),
@@ -250,7 +242,7 @@ impl LegsKinematics {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use hexapod_kinematics::nalgebra::Point3;
+    use hexapod_kinematics::nalgebra::{Point3, Vector3};
     use hexapod_kinematics::{LegId, LegMotion, Robot};
 
     fn close(a: &Vector3<f64>, b: &Vector3<f64>, tol: f64) -> bool {

@@ -243,10 +243,10 @@ fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
 /// Spatial inertia of a set of rigid bodies about the frame origin, accumulated as total mass,
 /// first moment `Σ m c` and rotational inertia about the origin `Σ (I_c + m (cᵀc 1 − c cᵀ))`.
 #[derive(Debug, Clone, Copy)]
-struct SpatialInertia {
-    mass: f64,
-    moment: Vector3<f64>,
-    inertia: Matrix3<f64>,
+pub(crate) struct SpatialInertia {
+    pub mass: f64,
+    pub moment: Vector3<f64>,
+    pub inertia: Matrix3<f64>,
 }
 
 impl SpatialInertia {
@@ -539,11 +539,6 @@ impl ThesisModel {
         let d = &mut self.wrench;
         kin.dynamics(&self.legs, &qd, &qdd, &base, &foot_forces_b, d);
         let legs_inertia = kin.inertia(&self.legs);
-        let legs_inertia = SpatialInertia {
-            mass: legs_inertia.mass,
-            moment: legs_inertia.moment,
-            inertia: legs_inertia.inertia,
-        };
         wrench.fixed_rows_mut::<3>(0).copy_from(&d.force.sum());
         wrench.fixed_rows_mut::<3>(3).copy_from(&d.torque.sum());
         for i in 0..6 {
