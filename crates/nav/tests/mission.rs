@@ -274,6 +274,22 @@ fn an_unexpected_crossroad_does_not_end_a_distance_command() {
     assert!((travelled - 0.5).abs() < 0.01);
 }
 
+/// Stop on the line last seen, with nothing in view meanwhile: where the body ends (the
+/// odometry summed, body frame at the start) and the last gait command.
+fn stop_on_line(m: &mut MotionManager, mut g: GaitCommand) -> (Vector2<f64>, GaitCommand) {
+    m.start(MotionCommand::new(MotionAction::StopOnLine, None));
+    let mut at = Vector2::zeros();
+    loop {
+        let p = perception(None, false, &g);
+        at += p.moved;
+        let out = m.step(&p, DT);
+        g = out.gait;
+        if out.status == MotionStatus::Done {
+            return (at, g);
+        }
+    }
+}
+
 #[test]
 fn turn_walk_seek_and_stop_on_the_line() {
     let mut m = motion();
@@ -320,17 +336,8 @@ fn turn_walk_seek_and_stop_on_the_line() {
     assert!((0.3..0.36).contains(&s), "{s}");
 
     // Stop on it: the closest point of the line through P1, P2 to the body centre.
-    m.start(MotionCommand::new(MotionAction::StopOnLine, None));
-    let mut at = Vector2::zeros();
-    loop {
-        let p = perception(None, false, &g);
-        at += p.moved;
-        let out = m.step(&p, DT);
-        g = out.gait;
-        if out.status == MotionStatus::Done {
-            break;
-        }
-    }
+    let at;
+    (at, g) = stop_on_line(&mut m, g);
     // Independent: distance from the origin to the line through the two points.
     let d = crossing.far - crossing.near;
     let dist = (crossing.near.x * d.y - crossing.near.y * d.x).abs() / d.norm();
@@ -432,17 +439,7 @@ fn stopping_on_a_dead_end_stops_at_its_end() {
     );
     p.line_end = Some(end);
     m.step(&p, DT);
-    m.start(MotionCommand::new(MotionAction::StopOnLine, None));
-    let (mut g, mut at) = (GaitCommand::STOP, Vector2::zeros());
-    loop {
-        let p = perception(None, false, &g);
-        at += p.moved;
-        let out = m.step(&p, DT);
-        g = out.gait;
-        if out.status == MotionStatus::Done {
-            break;
-        }
-    }
+    let (at, _) = stop_on_line(&mut m, GaitCommand::STOP);
     // Independent: the end is the segment's point nearest the robot.
     assert!((at - end).norm() < 0.012, "{at:?}");
 }
