@@ -208,13 +208,14 @@ pub fn optimize(
     };
     let mut best = f64::INFINITY;
     let mut done = 0;
-    let mut x = start.clone();
+    let mut iterations = 0;
     let mut m: Option<Minimum> = None;
     // The stability penalty makes the cost a step function of the knots, where a simplex can
     // settle on a ledge; restart from the best point with a fresh simplex while that still
     // improves and evaluations remain.
     while done < max_evals {
         nm.max_evals = max_evals - done;
+        let from = m.as_ref().map_or(&start, |m| &m.x).clone();
         let run = nm.minimize_batch(
             |xs: &[Vec<f64>], out: &mut Vec<f64>| {
                 let costs: Vec<f64> = xs.par_iter().map(cost).collect();
@@ -223,22 +224,14 @@ pub fn optimize(
                 done += xs.len();
                 progress(done, best);
             },
-            &x,
+            &from,
             speculate,
         );
-        let improved = m.as_ref().is_none_or(|prev| run.f < prev.f - nm.f_tol);
-        if !improved {
+        iterations += run.iterations;
+        if m.as_ref().is_some_and(|prev| run.f >= prev.f - nm.f_tol) {
             break;
         }
-        x = run.x.clone();
-        m = Some(match m {
-            Some(prev) => Minimum {
-                evals: prev.evals + run.evals,
-                iterations: prev.iterations + run.iterations,
-                ..run
-            },
-            None => run,
-        });
+        m = Some(run);
     }
     let m = m.expect("at least one run of the optimizer");
     let optimized = measure(robot, gait, &m.x, walk).map_err(|e| e.during("the optimized walk"))?;
@@ -257,8 +250,8 @@ pub fn optimize(
         heights_m: m.x,
         optimized_weighted: optimized.terms.weighted(&k),
         optimized,
-        evaluations: m.evals,
-        iterations: m.iterations,
+        evaluations: done,
+        iterations,
         threads,
         wall_time_s: wall.elapsed().as_secs_f64(),
     })
