@@ -354,8 +354,11 @@ pub fn gaussian(src: &[u8], w: usize, h: usize, out: &mut Vec<u8>, row: &mut Vec
     if w == 0 || h == 0 {
         return;
     }
-    // Vertical pass per output row: the kernel's rows are symmetric (r0 = r4, r1 = r3), so sum
-    // the mirrored source rows first, then apply the three distinct horizontal kernels.
+    // The kernel is symmetric in both axes: its rows r0 = r4 = (2 4 5 4 2) and r1 = r3 =
+    // (4 9 12 9 4), and its columns likewise. Per output row, each source column gives the
+    // three distinct column weightings of its five pixels (outer, inner and centre columns
+    // of the kernel), and an output pixel is the sum of five of them:
+    // outer[x − 2] + inner[x − 1] + centre[x] + inner[x + 1] + outer[x + 2].
     let pw = w + 4;
     row.clear();
     row.resize(3 * pw, 0);
@@ -374,14 +377,17 @@ pub fn gaussian(src: &[u8], w: usize, h: usize, out: &mut Vec<u8>, row: &mut Vec
         );
         let (outer, rest) = row.split_at_mut(pw);
         let (inner, centre) = rest.split_at_mut(pw);
-        for ((o, a), e) in outer[2..2 + w].iter_mut().zip(a).zip(e) {
-            *o = *a as u16 + *e as u16;
-        }
-        for ((i, b), d) in inner[2..2 + w].iter_mut().zip(b).zip(d) {
-            *i = *b as u16 + *d as u16;
-        }
-        for (m, v) in centre[2..2 + w].iter_mut().zip(c) {
-            *m = *v as u16;
+        let columns = outer[2..2 + w]
+            .iter_mut()
+            .zip(&mut inner[2..2 + w])
+            .zip(&mut centre[2..2 + w]);
+        for ((((((o, i), m), a), b), c), (d, e)) in
+            columns.zip(a).zip(b).zip(c).zip(d.iter().zip(e))
+        {
+            let (ae, bd, c) = (*a as u16 + *e as u16, *b as u16 + *d as u16, *c as u16);
+            *o = 2 * ae + 4 * bd + 5 * c;
+            *i = 4 * ae + 9 * bd + 12 * c;
+            *m = 5 * ae + 12 * bd + 15 * c;
         }
         for r in [&mut *outer, &mut *inner, &mut *centre] {
             let (first, last) = (r[2], r[w + 1]);
@@ -390,37 +396,15 @@ pub fn gaussian(src: &[u8], w: usize, h: usize, out: &mut Vec<u8>, row: &mut Vec
             r[w + 2] = last;
             r[w + 3] = last;
         }
-        let (o0, o1, o2, o3, o4) = (
+        let (o0, i1, c2, i3, o4) = (
             &outer[..w],
-            &outer[1..w + 1],
-            &outer[2..w + 2],
-            &outer[3..w + 3],
+            &inner[1..w + 1],
+            &centre[2..w + 2],
+            &inner[3..w + 3],
             &outer[4..w + 4],
         );
-        let (i0, i1, i2, i3, i4) = (
-            &inner[..w],
-            &inner[1..w + 1],
-            &inner[2..w + 2],
-            &inner[3..w + 3],
-            &inner[4..w + 4],
-        );
-        let (c0, c1, c2, c3, c4) = (
-            &centre[..w],
-            &centre[1..w + 1],
-            &centre[2..w + 2],
-            &centre[3..w + 3],
-            &centre[4..w + 4],
-        );
         for x in 0..w {
-            let s = 2 * (o0[x] + o4[x])
-                + 4 * (o1[x] + o3[x])
-                + 5 * o2[x]
-                + 4 * (i0[x] + i4[x])
-                + 9 * (i1[x] + i3[x])
-                + 12 * i2[x]
-                + 5 * (c0[x] + c4[x])
-                + 12 * (c1[x] + c3[x])
-                + 15 * c2[x];
+            let s = o0[x] + i1[x] + c2[x] + i3[x] + o4[x];
             dst[x] = ((s + 79) / 159) as u8;
         }
     }
@@ -467,12 +451,22 @@ pub fn sobel(
     scratch.resize(2 * w, 0);
     let (sum, diff) = scratch.split_at_mut(w);
     let mut max = 0;
+    #[cfg(target_arch = "x86_64")]
+    let avx2 = w >= 18 && std::arch::is_x86_feature_detected!("avx2");
     for y in 1..h - 1 {
         let (up, mid, down) = (
             &src[(y - 1) * w..y * w],
             &src[y * w..(y + 1) * w],
             &src[(y + 1) * w..(y + 2) * w],
         );
+        #[cfg(target_arch = "x86_64")]
+        if avx2 {
+            let row = y * w..(y + 1) * w;
+            let out = (&mut gx[row.clone()], &mut gy[row.clone()], &mut mag[row]);
+            // SAFETY: the CPU has AVX2 (checked above) and the rows are w ≥ 18 long.
+            max = max.max(unsafe { sobel_avx2::row([up, mid, down], out) });
+            continue;
+        }
         // Column sums [1 2 1]ᵀ for Gx and differences [1 0 −1]ᵀ for Gy.
         for ((((s, d), u), m), l) in sum
             .iter_mut()
@@ -502,26 +496,74 @@ pub fn sobel(
 }
 }
 
-/// Pixel-index offset of the neighbour along each direction in a frame `w` wide.
-fn offsets(w: usize) -> [isize; 8] {
-    let mut o = [0isize; 8];
-    for (d, v) in o.iter_mut().enumerate() {
-        let (dx, dy) = step(d as u8);
-        *v = dx as isize + dy as isize * w as isize;
+/// Sobel on one row in AVX2 16-bit lanes, sixteen pixels at a time; the last sixteen
+/// overlap the previous block rather than leaving a scalar tail.
+#[cfg(target_arch = "x86_64")]
+mod sobel_avx2 {
+    use std::arch::x86_64::*;
+
+    /// Columns 1 .. w − 1 of the gradients and magnitude of row `mid`; returns its largest
+    /// magnitude.
+    ///
+    /// SAFETY: the CPU must have AVX2. (The rows must be one length w ≥ 18: checked.)
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn row(
+        [up, mid, down]: [&[u8]; 3],
+        (gx, gy, mag): (&mut [i16], &mut [i16], &mut [u16]),
+    ) -> u16 {
+        let w = mid.len();
+        assert!(w >= 18 && [up.len(), down.len(), gx.len(), gy.len(), mag.len()] == [w; 5]);
+        // SAFETY: loads read 16 bytes from column x − 1 + dx ≤ w − 16 (x ≤ w − 17).
+        let load = |r: &[u8], at: usize| unsafe {
+            _mm256_cvtepu8_epi16(_mm_loadu_si128(r.as_ptr().add(at) as *const __m128i))
+        };
+        let mut best = _mm256_setzero_si256();
+        let mut x = 1;
+        loop {
+            let (ul, uc, ur) = (load(up, x - 1), load(up, x), load(up, x + 1));
+            let (ml, mr) = (load(mid, x - 1), load(mid, x + 1));
+            let (dl, dc, dr) = (load(down, x - 1), load(down, x), load(down, x + 1));
+            // Gx = column sums [1 2 1]ᵀ right minus left; Gy = row sums [1 2 1] above minus
+            // below (eqs. 12.2–12.3).
+            let right = _mm256_add_epi16(_mm256_add_epi16(ur, dr), _mm256_add_epi16(mr, mr));
+            let left = _mm256_add_epi16(_mm256_add_epi16(ul, dl), _mm256_add_epi16(ml, ml));
+            let above = _mm256_add_epi16(_mm256_add_epi16(ul, ur), _mm256_add_epi16(uc, uc));
+            let below = _mm256_add_epi16(_mm256_add_epi16(dl, dr), _mm256_add_epi16(dc, dc));
+            let (a, b) = (
+                _mm256_sub_epi16(right, left),
+                _mm256_sub_epi16(above, below),
+            );
+            let m = _mm256_add_epi16(_mm256_abs_epi16(a), _mm256_abs_epi16(b));
+            best = _mm256_max_epu16(best, m);
+            // SAFETY: 16 lanes from column x ≤ w − 17 lie in the rows of length w.
+            unsafe {
+                _mm256_storeu_si256(gx.as_mut_ptr().add(x) as *mut __m256i, a);
+                _mm256_storeu_si256(gy.as_mut_ptr().add(x) as *mut __m256i, b);
+                _mm256_storeu_si256(mag.as_mut_ptr().add(x) as *mut __m256i, m);
+            }
+            if x == w - 17 {
+                break;
+            }
+            x = (x + 16).min(w - 17);
+        }
+        let mut lanes = [0u16; 16];
+        // SAFETY: `lanes` holds 32 bytes.
+        unsafe { _mm256_storeu_si256(lanes.as_mut_ptr() as *mut __m256i, best) };
+        lanes.into_iter().max().unwrap_or(0)
     }
-    o
 }
 
-multiversion! {
 /// Non-maximum suppression and double threshold in one pass (§12.2.4–12.2.5): for each pixel
 /// with a magnitude ≥ `low` the direction is looked up (into `dir`; other pixels keep 0), and
 /// the pixel is kept if its magnitude is at least its neighbours' along the gradient (strictly
 /// above the one behind, to keep one pixel of a plateau), then classed strong (≥ high) or weak.
+/// The gradients are Sobel's (|Gx|, |Gy| ≤ 1020, as [`sobel`] gives them).
 ///
 /// The two outermost rows and columns are never edges: Sobel is zero on the one-pixel border,
 /// so every pixel next to it would pass the comparison and the frame's second row would fill
 /// with a run of spurious maxima, and the replicated border of the Gaussian bends edges there.
 /// Reference generation continues the edges onto the border instead.
+#[allow(clippy::too_many_arguments)]
 pub fn suppress(
     mag: &[u16],
     gx: &[i16],
@@ -541,34 +583,197 @@ pub fn suppress(
         return;
     }
     let low = low.max(1);
-    let off = offsets(w);
+    #[cfg(target_arch = "x86_64")]
+    let avx2 = std::arch::is_x86_feature_detected!("avx2");
     for y in 2..h - 2 {
-        let (start, end) = (y * w + 2, y * w + w - 2);
-        let mut i = start;
-        while i < end {
+        let row = y * w..(y + 1) * w;
+        let rows = Rows {
+            up: &mag[(y - 1) * w..y * w],
+            mid: &mag[row.clone()],
+            down: &mag[(y + 1) * w..(y + 2) * w],
+            gx: &gx[row.clone()],
+            gy: &gy[row.clone()],
+        };
+        let (cr, dr) = (&mut classes[row.clone()], &mut dir[row]);
+        let mut x = 2;
+        while x < w - 2 {
             // Most pixels are below `low`: skip them sixteen at a time (a max reduction, which
-            // vectorizes).
-            if i + 16 <= end && mag[i..i + 16].iter().fold(0u16, |a, &m| a.max(m)) < low {
-                i += 16;
-                continue;
+            // vectorizes). With AVX2 the others run sixteen at a time too.
+            let n = (w - 2 - x).min(16);
+            if rows.mid[x..x + n].iter().fold(0u16, |a, &m| a.max(m)) >= low {
+                #[cfg(target_arch = "x86_64")]
+                if avx2 && n == 16 {
+                    // SAFETY: the CPU has AVX2 (checked above), and x − 1 .. x + 17 lies in
+                    // the rows (x + 16 ≤ w − 2).
+                    unsafe { nms_avx2::block(&rows, x, low, high, &mut cr[x..], &mut dr[x..]) };
+                    x += n;
+                    continue;
+                }
+                for x in x..x + n {
+                    (dr[x], cr[x]) = rows.pixel(x, low, high);
+                }
             }
-            let m = mag[i];
-            i += 1;
-            if m < low {
-                continue;
-            }
-            let i = i - 1;
-            let d = direction(gx[i] as i32, gy[i] as i32);
-            dir[i] = d;
-            let o = off[d as usize];
-            let ahead = mag[(i as isize + o) as usize];
-            let behind = mag[(i as isize - o) as usize];
-            if m >= ahead && m > behind {
-                classes[i] = if m >= high { STRONG } else { WEAK };
-            }
+            x += n;
         }
     }
 }
+
+/// One row of [`suppress`]'s input and the rows above and below it.
+struct Rows<'a> {
+    up: &'a [u16],
+    mid: &'a [u16],
+    down: &'a [u16],
+    gx: &'a [i16],
+    gy: &'a [i16],
+}
+
+impl Rows<'_> {
+    /// Direction (0 below `low`) and class of the pixel in column `x`.
+    #[inline]
+    fn pixel(&self, x: usize, low: u16, high: u16) -> (u8, u8) {
+        let m = self.mid[x];
+        if m < low {
+            return (0, NOT_EDGE);
+        }
+        let d = direction(self.gx[x] as i32, self.gy[x] as i32);
+        let (dx, dy) = step(d);
+        let along = |dx: i32, dy: i32| {
+            let r = match dy {
+                -1 => self.up,
+                0 => self.mid,
+                _ => self.down,
+            };
+            r[(x as isize + dx as isize) as usize]
+        };
+        let (ahead, behind) = (along(dx, dy), along(-dx, -dy));
+        let class = if m >= ahead && m > behind {
+            if m >= high { STRONG } else { WEAK }
+        } else {
+            NOT_EDGE
+        };
+        (d, class)
+    }
+}
+
+/// [`suppress`] on sixteen pixels at a time, branch-free in AVX2 16-bit lanes.
+#[cfg(target_arch = "x86_64")]
+mod nms_avx2 {
+    use super::Rows;
+    use std::arch::x86_64::*;
+
+    /// `a ≥ b`, unsigned, as a lane mask.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn ge(a: __m256i, b: __m256i) -> __m256i {
+        _mm256_cmpeq_epi16(_mm256_max_epu16(a, b), a)
+    }
+
+    /// The lane mask of `ay t − ax² < k`, the products exact in 32 bits (`pmaddwd` on the
+    /// pairs (ay, ax) × (t, −ax)), packed back to the inputs' 16-bit lane order.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn quadratic_below(ay: __m256i, ax: __m256i, t: __m256i, k: i32) -> __m256i {
+        let nax = _mm256_sub_epi16(_mm256_setzero_si256(), ax);
+        let (vlo, vhi) = (_mm256_unpacklo_epi16(ay, ax), _mm256_unpackhi_epi16(ay, ax));
+        let (mlo, mhi) = (_mm256_unpacklo_epi16(t, nax), _mm256_unpackhi_epi16(t, nax));
+        let k = _mm256_set1_epi32(k);
+        let lo = _mm256_cmpgt_epi32(k, _mm256_madd_epi16(vlo, mlo));
+        let hi = _mm256_cmpgt_epi32(k, _mm256_madd_epi16(vhi, mhi));
+        _mm256_packs_epi32(lo, hi)
+    }
+
+    /// Directions and classes of pixels `x .. x + 16` of the row into `dirs[..16]` and
+    /// `classes[..16]`, as [`Rows::pixel`] gives them.
+    ///
+    /// SAFETY: the CPU must have AVX2. (Columns `x − 1 .. x + 17` must lie in the rows and
+    /// the outputs hold 16 bytes; both are checked.)
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn block(
+        rows: &Rows,
+        x: usize,
+        low: u16,
+        high: u16,
+        classes: &mut [u8],
+        dirs: &mut [u8],
+    ) {
+        assert!(x >= 1 && x + 17 <= rows.mid.len() && classes.len() >= 16 && dirs.len() >= 16);
+        assert!(rows.up.len() == rows.mid.len() && rows.down.len() == rows.mid.len());
+        assert!(rows.gx.len() == rows.mid.len() && rows.gy.len() == rows.mid.len());
+        // SAFETY: every load reads 16 lanes from column x − 1, x or x + 1 of a row of the
+        // checked length.
+        let load = |r: &[u16], x: usize| unsafe {
+            _mm256_loadu_si256(r.as_ptr().add(x) as *const __m256i)
+        };
+        let (m, right, left) = (
+            load(rows.mid, x),
+            load(rows.mid, x + 1),
+            load(rows.mid, x - 1),
+        );
+        let (up, up_right, up_left) =
+            (load(rows.up, x), load(rows.up, x + 1), load(rows.up, x - 1));
+        let (down, down_right, down_left) = (
+            load(rows.down, x),
+            load(rows.down, x + 1),
+            load(rows.down, x - 1),
+        );
+        // SAFETY: as above.
+        let (gx, gy) = unsafe {
+            (
+                _mm256_loadu_si256(rows.gx.as_ptr().add(x) as *const __m256i),
+                _mm256_loadu_si256(rows.gy.as_ptr().add(x) as *const __m256i),
+            )
+        };
+        let zero = _mm256_setzero_si256();
+        let (ax, ay) = (_mm256_abs_epi16(gx), _mm256_abs_epi16(gy));
+        let two_ax = _mm256_add_epi16(ax, ax);
+        // `direction`'s tests: (ay + ax)² ≤ 2 ax² ⇔ ay (ay + 2 ax) − ax² < 1, and
+        // (ay − ax)² ≥ 2 ax² ⇔ ay (ay − 2 ax) − ax² ≥ 0, which implies ay ≥ ax.
+        let horizontal = quadratic_below(ay, ax, _mm256_add_epi16(ay, two_ax), 1);
+        let not_vertical = quadratic_below(ay, ax, _mm256_sub_epi16(ay, two_ax), 0);
+        let (gxn, gyn) = (_mm256_cmpgt_epi16(zero, gx), _mm256_cmpgt_epi16(zero, gy));
+        let (two, four) = (_mm256_set1_epi16(2), _mm256_set1_epi16(4));
+        let four_gyn = _mm256_and_si256(four, gyn);
+        // Diagonals 1, 3, 5, 7 by the signs; vertical 2 or 6; horizontal 0 or 4.
+        let diagonal = _mm256_add_epi16(
+            _mm256_add_epi16(_mm256_set1_epi16(1), four_gyn),
+            _mm256_and_si256(two, _mm256_xor_si256(gxn, gyn)),
+        );
+        let d = _mm256_blendv_epi8(_mm256_add_epi16(two, four_gyn), diagonal, not_vertical);
+        let d = _mm256_blendv_epi8(d, _mm256_and_si256(four, gxn), horizontal);
+        // The neighbour along the direction's axis (`step`: 0 right, 1 up-right, 2 up,
+        // 3 up-left) and the one opposite it; directions 4–7 swap the two.
+        let axis = _mm256_and_si256(d, _mm256_set1_epi16(3));
+        let is = |k: i16| _mm256_cmpeq_epi16(axis, _mm256_set1_epi16(k));
+        let (a0, a1, a2, a3) = (is(0), is(1), is(2), is(3));
+        let pick = |p0, p1, p2, p3| {
+            _mm256_or_si256(
+                _mm256_or_si256(_mm256_and_si256(a0, p0), _mm256_and_si256(a1, p1)),
+                _mm256_or_si256(_mm256_and_si256(a2, p2), _mm256_and_si256(a3, p3)),
+            )
+        };
+        let plus = pick(right, up_right, up, up_left);
+        let minus = pick(left, down_left, down, down_right);
+        let flip = _mm256_cmpeq_epi16(_mm256_and_si256(d, four), four);
+        let ahead = _mm256_blendv_epi8(plus, minus, flip);
+        let behind = _mm256_blendv_epi8(minus, plus, flip);
+        let above = ge(m, _mm256_set1_epi16(low as i16));
+        let strong = ge(m, _mm256_set1_epi16(high as i16));
+        let keep = _mm256_andnot_si256(ge(behind, m), _mm256_and_si256(above, ge(m, ahead)));
+        let one = _mm256_set1_epi16(1);
+        let class = _mm256_add_epi16(
+            _mm256_and_si256(keep, one),
+            _mm256_and_si256(_mm256_and_si256(keep, strong), one),
+        );
+        let dir = _mm256_and_si256(above, d);
+        let bytes = |v: __m256i| {
+            _mm_packus_epi16(_mm256_castsi256_si128(v), _mm256_extracti128_si256(v, 1))
+        };
+        // SAFETY: both outputs hold 16 bytes (checked above).
+        unsafe {
+            _mm_storeu_si128(classes.as_mut_ptr() as *mut __m128i, bytes(class));
+            _mm_storeu_si128(dirs.as_mut_ptr() as *mut __m128i, bytes(dir));
+        }
+    }
 }
 
 multiversion! {
@@ -602,8 +807,10 @@ pub fn hysteresis(classes: &[u8], w: usize, h: usize, edges: &mut Vec<u8>, stack
             stack.push(i as u32);
             while let Some(j) = stack.pop() {
                 for o in n8 {
+                    // Most neighbours of an edge are no candidates (suppression thins edges to
+                    // one pixel): test the class first.
                     let k = (j as isize + o) as usize;
-                    if edges[k] == 0 && classes[k] != NOT_EDGE {
+                    if classes[k] != NOT_EDGE && edges[k] == 0 {
                         edges[k] = 1;
                         stack.push(k as u32);
                     }
@@ -624,6 +831,52 @@ pub fn neighbours(w: usize) -> [isize; 8] {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+
+        /// The suppression's sixteen-lane path gives the per-pixel path's directions and
+        /// classes, on gradients of every direction and magnitudes with plateaus (few distinct
+        /// values) or without.
+        #[test]
+        fn vector_suppression_matches_the_pixel_path(
+            w in 5usize..60, h in 5usize..9, seed in any::<u64>(), levels in 2u16..2041,
+            low in 0u16..300, span in 0u16..600,
+        ) {
+            let mut x = seed | 1;
+            let mut next = || {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                x
+            };
+            let n = w * h;
+            let mag: Vec<u16> = (0..n).map(|_| (next() % levels as u64) as u16).collect();
+            let gx: Vec<i16> = (0..n).map(|_| (next() % 2041) as i16 - 1020).collect();
+            let gy: Vec<i16> = (0..n).map(|_| (next() % 2041) as i16 - 1020).collect();
+            let high = low.saturating_add(span);
+            let (mut classes, mut dir) = (Vec::new(), Vec::new());
+            suppress(&mag, &gx, &gy, w, h, low, high, &mut classes, &mut dir);
+            for y in 0..h {
+                for x in 0..w {
+                    let i = y * w + x;
+                    let expected = if (2..h - 2).contains(&y) && (2..w - 2).contains(&x) {
+                        let rows = Rows {
+                            up: &mag[i - x - w..i - x],
+                            mid: &mag[i - x..i - x + w],
+                            down: &mag[i - x + w..i - x + 2 * w],
+                            gx: &gx[i - x..i - x + w],
+                            gy: &gy[i - x..i - x + w],
+                        };
+                        rows.pixel(x, low.max(1), high)
+                    } else {
+                        (0, NOT_EDGE)
+                    };
+                    prop_assert_eq!((dir[i], classes[i]), expected, "pixel ({}, {})", x, y);
+                }
+            }
+        }
+    }
 
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(128))]
