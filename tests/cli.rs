@@ -1183,9 +1183,6 @@ fn plot_draws_the_course_and_the_path_from_a_log() {
 }
 
 #[test]
-#[ignore = "in a clean-clone run of the whole suite the client gets the advertise but no message \
-            data within 60 s (it passes alone and in the suite of a built tree); run with \
-            --ignored live_serves"]
 fn live_serves_the_topics_over_the_foxglove_websocket_protocol() {
     use std::io::{BufRead, BufReader};
     use tungstenite::client::IntoClientRequest;
