@@ -69,6 +69,10 @@ impl Controller {
     pub fn heading(&self) -> f64 {
         self.mission.localization().heading()
     }
+    /// Where the mission believes the body is.
+    pub fn localization(&self) -> &hexapod_nav::mission::Localization {
+        self.mission.localization()
+    }
     /// Body height while walking, m.
     pub fn height(&self) -> f64 {
         self.height

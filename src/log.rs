@@ -122,6 +122,20 @@ pub struct MissionRecord {
     pub command: Option<usize>,
 }
 
+/// Where the mission believes the body is: dead reckoning from the last fix, world frame.
+#[derive(Debug, Clone, Copy, Serialize, JsonSchema)]
+pub struct EstimateRecord {
+    pub time_s: f64,
+    /// Estimated position, m.
+    pub position: [f64; 2],
+    /// Estimated heading, rad (counter-clockwise from +x).
+    pub heading_rad: f64,
+    /// The node of the last fix.
+    pub node: usize,
+    /// Distance dead-reckoned since that fix, m.
+    pub since_fix_m: f64,
+}
+
 /// What a run was started with: enough to rebuild the controller for a replay.
 #[derive(Debug, Clone, Serialize, serde::Deserialize, JsonSchema)]
 pub struct RunConfig {
@@ -168,6 +182,7 @@ pub enum Record {
     Gait(GaitRecord),
     Vision(VisionRecord),
     Mission(MissionRecord),
+    Estimate(EstimateRecord),
     Targets(TargetsRecord),
     /// The course, once at the start (drawn as `/scene/course`).
     Scene(Arc<Course>),
@@ -522,6 +537,11 @@ fn write_log(
         &schema(schemars::schema_for!(ControllerInput)),
         "/controller/input",
     )?;
+    let estimate = channel(
+        "hexapod.EstimateRecord",
+        &schema(schemars::schema_for!(EstimateRecord)),
+        "/mission/estimate",
+    )?;
     let mut seq = 0u32;
     let mut written = 0u64;
     let mut put = |w: &mut mcap::Writer<BufWriter<File>>, ch: u16, t: f64, data: &[u8]| {
@@ -657,6 +677,12 @@ fn write_log(
                 let line = crate::scene::log_line(m.time_s, text, warn);
                 put(&mut w, log_lines, m.time_s, encoded(&line, &mut buf))
             }),
+            Record::Estimate(e) => put(
+                &mut w,
+                estimate,
+                e.time_s,
+                &serde_json::to_vec(&e).unwrap_or_default(),
+            ),
             Record::Scene(c) => {
                 let scene = crate::scene::course_scene(&c);
                 course = Some(c);

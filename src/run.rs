@@ -396,6 +396,14 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
                 MissionStatus::Finished => (1, None, None, None),
                 MissionStatus::Stopped(_) => (2, None, None, None),
             };
+            let loc = controller.localization();
+            l.log(Record::Estimate(mcap_log::EstimateRecord {
+                time_s: s.time_s,
+                position: [loc.position().x, loc.position().y],
+                heading_rad: loc.heading(),
+                node: loc.node(),
+                since_fix_m: loc.since_fix_m(),
+            }));
             let now = (state, goal, edge, command);
             if last_mission != Some(now) {
                 last_mission = Some(now);

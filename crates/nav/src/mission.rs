@@ -450,6 +450,11 @@ impl Localization {
         self.heading
     }
 
+    /// Distance dead-reckoned since the last fix, m.
+    pub fn since_fix_m(&self) -> f64 {
+        self.since_fix_m
+    }
+
     fn dead_reckon(&mut self, p: &Perception) {
         let (s, c) = self.heading.sin_cos();
         self.position += Vector2::new(c * p.moved.x - s * p.moved.y, s * p.moved.x + c * p.moved.y);
@@ -539,6 +544,23 @@ impl Localization {
         }
     }
 
+    /// A crossroad seen now would be the one just left, seen again while the body turns onto
+    /// its branch: within the repeat window it is nearer the point the camera looks at than
+    /// the `expected` one, even when that is within the match radius (crossroads 0.8 m apart,
+    /// as 6 and 7).
+    fn sees_last_crossroad(&self, expected: Option<usize>) -> bool {
+        let ahead = self.position
+            + Vector2::new(self.heading.cos(), self.heading.sin()) * self.look_ahead_m;
+        let dist = |n: usize| {
+            self.course
+                .nodes
+                .get(n)
+                .map_or(f64::INFINITY, |n| (n.position - ahead).norm())
+        };
+        (self.at_junction || self.since_fix_m < REPEAT_SIGHTING_M)
+            && expected.is_some_and(|e| e != self.node && dist(self.node) < dist(e))
+    }
+
     /// Update with one tick's view; a newly confirmed crossroad (while `counting`) is
     /// identified, with `expected` the node the route expects, and the position snaps to it.
     fn step(
@@ -558,6 +580,9 @@ impl Localization {
         self.armed = false;
         let ahead = self.position
             + Vector2::new(self.heading.cos(), self.heading.sin()) * self.look_ahead_m;
+        if self.sees_last_crossroad(expected) {
+            return None;
+        }
         let dist = |n: usize| (self.course.nodes[n].position - ahead).norm();
         let node = match expected {
             Some(e)
@@ -690,6 +715,8 @@ pub struct Mission {
     command_index: usize,
     /// A re-plan at a crossroad first walks onto the node.
     approaching: bool,
+    /// The crossroad in view is the one just left, seen again (until it leaves the view).
+    seeing_last_crossroad: bool,
     relocalizations: u32,
     stopped: Option<MissionStatus>,
 }
@@ -749,6 +776,7 @@ impl Mission {
             traversal: None,
             command_index: 0,
             approaching: false,
+            seeing_last_crossroad: false,
             relocalizations: 0,
             stopped: None,
         })
@@ -812,12 +840,28 @@ impl Mission {
             }
             _ => self.localization.track = None,
         }
-        let mut out = self.motion.step(p, dt);
-
         // Localization: a crossroad seen while following the line.
         let expected = self.traversal.filter(|_| {
             self.motion.command().until == Some(StopCriterion::Crossroad) && !self.approaching
         });
+        // The crossroad just left does not end the edge either, for as long as it stays in view.
+        self.seeing_last_crossroad = p.crossroad
+            && (self.seeing_last_crossroad
+                || self
+                    .localization
+                    .sees_last_crossroad(expected.map(|t| t.to)));
+        let out = if self.seeing_last_crossroad {
+            self.motion.step(
+                &Perception {
+                    crossroad: false,
+                    ..*p
+                },
+                dt,
+            )
+        } else {
+            self.motion.step(p, dt)
+        };
+        let mut out = out;
         let sighting = self.localization.step(
             p,
             dt,

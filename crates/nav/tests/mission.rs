@@ -838,6 +838,35 @@ fn a_flickering_crossroad_is_one_sighting() {
     assert!((s - (1.54 + 0.03 + 0.35 + 2.39)).abs() < 0.03, "{s}");
 }
 
+/// On the seed course the crossroads 6 and 7 are 0.8 m apart (edge M, 0.884 m of tape). Leaving
+/// 6, the robot sees 6's branches again as it turns onto M: 7 lies within the match radius of
+/// where the camera looks, but 6 is nearer, so this is 6 seen again — no fix at 7 and no end of
+/// the edge — and 7 is reached when it comes into view.
+#[test]
+fn the_crossroad_just_left_seen_again_is_not_the_next_one() {
+    let course = Arc::new(Course::seed());
+    let mut m = Mission::new(course, 6, vec![Goal::Node(7)], MissionConfig::default()).unwrap();
+    assert_eq!(m.course().edges[m.route().unwrap().edges[0].edge].name, "M");
+    // 6's branches: out of view for the first 0.3 s, then in view for 0.4 s (a few cm).
+    let mut tick = 0;
+    let (status, s) = run_mission(
+        &mut m,
+        |s| {
+            tick += 1;
+            View {
+                line: true,
+                crossroad: (15..35).contains(&tick) || (0.884 - 0.45..0.884).contains(&s),
+                extra_turn: 0.0,
+            }
+        },
+        10_000,
+    );
+    assert_eq!(status, MissionStatus::Finished);
+    assert_eq!((m.relocalizations(), m.replans()), (0, 0));
+    // 7 seen at 0.434 m, 0.15 s of confirmation (0.03 m), then 0.35 m of approach.
+    assert!((s - (0.434 + 0.03 + 0.35)).abs() < 0.03, "{s}");
+}
+
 /// At the tee 1 the robot takes the chord e east instead of b north, sees the cross 2 where
 /// no crossroad was expected, snaps to node 2 and re-plans 2 → 3 along c.
 #[test]
