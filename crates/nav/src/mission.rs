@@ -396,6 +396,16 @@ struct TapeTrack {
     discrepancy: f64,
 }
 
+/// A line in view fixes the heading only with a chord at least this long, m …
+const MIN_CHORD_M: f64 = 0.1;
+/// … on a tape within this distance of where dead reckoning puts the chord's middle, m …
+const LINE_MATCH_M: f64 = 0.3;
+/// … and within this angle of the dead-reckoned heading, rad; where the tape turns by at most
+/// this angle, rad, over this distance to either side, m.
+const LINE_HEADING_MATCH_RAD: f64 = 0.6;
+const LINE_BEND_MAX_RAD: f64 = 0.1;
+const LINE_STRAIGHT_M: f64 = 0.2;
+
 /// The length over which the gait's and the tape's turning are compared, m.
 const DISCREPANCY_WINDOW_M: f64 = 0.5;
 
@@ -612,6 +622,56 @@ impl Localization {
             expected: Some(node) == expected,
         })
     }
+}
+
+/// The body's heading at which the line in view lies along a tape at `node`: the chord
+/// from P1 to P2 (body frame) is placed in the world by the dead-reckoned pose (`position`,
+/// `estimate`), and its
+/// middle projected onto each of the node's tapes; a tape within [`LINE_MATCH_M`] of it
+/// gives its direction there, one way or the other, less the chord's angle. Of those, the
+/// one nearest the dead-reckoned heading, if within [`LINE_HEADING_MATCH_RAD`] of it.
+/// (Arriving by following a line, the body has walked past the node onto the next edge's
+/// line, whose direction is not the arriving tape's; stopped on a line at a dead end, the
+/// heading has only been dead-reckoned since the last node.)
+pub fn line_heading(
+    course: &Course,
+    node: usize,
+    line: LinePoints,
+    position: Vector2<f64>,
+    estimate: f64,
+) -> Option<f64> {
+    let chord = line.far - line.near;
+    if chord.norm() < MIN_CHORD_M {
+        return None;
+    }
+    let seen = chord.y.atan2(chord.x);
+    let (sin, cos) = estimate.sin_cos();
+    let mid = 0.5 * (line.near + line.far);
+    let mid = position + Vector2::new(cos * mid.x - sin * mid.y, sin * mid.x + cos * mid.y);
+    let off = |h: f64| wrap_angle(h - estimate).abs();
+    course
+        .edges
+        .iter()
+        .filter(|e| e.from == node || e.to == node)
+        .filter_map(|e| e.tape.as_ref())
+        .filter_map(|tape| {
+            let (s, d) = tape.project(&mid);
+            // Where the tape bends, a few centimetres of dead-reckoning error along it turn
+            // its direction by degrees: only straight stretches fix the heading.
+            let bend = |ds: f64| tape.direction_at((s + ds).clamp(0.0, tape.length()));
+            let straight =
+                bend(-LINE_STRAIGHT_M).angle(&bend(LINE_STRAIGHT_M)) <= LINE_BEND_MAX_RAD;
+            (d <= LINE_MATCH_M && straight).then(|| tape.direction_at(s))
+        })
+        .flat_map(|d| {
+            let h = d.y.atan2(d.x);
+            [
+                wrap_angle(h - seen),
+                wrap_angle(h + std::f64::consts::PI - seen),
+            ]
+        })
+        .filter(|&h| off(h) <= LINE_HEADING_MATCH_RAD)
+        .min_by(|&a, &b| off(a).total_cmp(&off(b)))
 }
 
 // ------------------------------------------------------------------------------------------
@@ -1000,7 +1060,7 @@ impl Mission {
                 }
                 TransferCommand::EdgeDone => {
                     if let Some(t) = traversal {
-                        let heading = self.arrival_heading(t);
+                        let heading = self.arrival_heading(t, p.line);
                         self.localization.arrive(t.to, heading);
                     }
                     self.transfer.reset();
@@ -1026,9 +1086,16 @@ impl Mission {
         self.stop(MissionFailure::NoProgress)
     }
 
-    /// The heading on arriving: the tape's tangent when the edge ended following its line,
-    /// else the dead-reckoned heading.
-    fn arrival_heading(&self, t: Traversal) -> Option<f64> {
+    /// The heading on arriving: with a line in view that lies along one of the node's tapes,
+    /// the heading at which it does (see [`line_heading`]); else the tape's tangent at
+    /// the node when the edge ended following its line; else the dead-reckoned heading.
+    fn arrival_heading(&self, t: Traversal, line: Option<LinePoints>) -> Option<f64> {
+        let loc = &self.localization;
+        if let Some(h) =
+            line.and_then(|l| line_heading(&self.course, t.to, l, loc.position(), loc.heading()))
+        {
+            return Some(h);
+        }
         let e = self.course.edges.get(t.edge)?;
         let followed = self.motion.command().action == MotionAction::FollowLine
             && self.localization.track.is_some_and(|k| k.edge == t.edge);

@@ -867,6 +867,45 @@ fn the_crossroad_just_left_seen_again_is_not_the_next_one() {
     assert!((s - (0.434 + 0.03 + 0.35)).abs() < 0.03, "{s}");
 }
 
+/// Stopped on the line X at the dead end 13 of the seed course, the line in view fixes the
+/// heading that dead reckoning got wrong by 0.2 rad, facing along X or against it; a line
+/// further off the estimate than the match angle, or too short a chord, fixes nothing.
+#[test]
+fn the_line_in_view_at_a_node_fixes_the_heading() {
+    use hexapod_nav::mission::line_heading;
+    let c = Course::seed();
+    let node = c.node_index(13).unwrap();
+    let (start, end) = (Vector2::new(1.6, 5.8), Vector2::new(1.7, 7.3));
+    let along = (end - start).normalize();
+    let on_x = |s: f64| start + along * s;
+    // What the camera sees from `pos` facing `psi`: two points of X, body frame.
+    let seen = |pos: Vector2<f64>, psi: f64, s0: f64, s1: f64| {
+        let body = |p: Vector2<f64>| {
+            let (sin, cos) = psi.sin_cos();
+            let d = p - pos;
+            Vector2::new(cos * d.x + sin * d.y, -sin * d.x + cos * d.y)
+        };
+        LinePoints {
+            near: body(on_x(s0)),
+            far: body(on_x(s1)),
+        }
+    };
+    let pos = Vector2::new(1.59, 5.69);
+    let psi = 64.6f64.to_radians();
+    let l = seen(pos, psi, 0.25, 0.55);
+    let fixed = line_heading(&c, node, l, start, psi + 0.2).unwrap();
+    assert!((fixed - psi).abs() < 1e-9, "{fixed} against {psi}");
+    // Facing south, back along X from its far end.
+    let pos = Vector2::new(1.72, 6.9);
+    let psi = -100f64.to_radians();
+    let l = seen(pos, psi, 0.6, 0.3);
+    let fixed = line_heading(&c, node, l, pos, psi - 0.2);
+    assert!(fixed.is_some_and(|h| (h - psi).abs() < 1e-9), "{fixed:?}");
+    assert_eq!(line_heading(&c, node, l, pos, psi - 0.8), None);
+    let short = seen(pos, psi, 0.35, 0.3);
+    assert_eq!(line_heading(&c, node, short, pos, psi), None);
+}
+
 /// At the tee 1 the robot takes the chord e east instead of b north, sees the cross 2 where
 /// no crossroad was expected, snaps to node 2 and re-plans 2 → 3 along c.
 #[test]
