@@ -456,6 +456,7 @@ fn serial_walks_the_robot_against_the_ssc32_emulator() {
         "{stdout}"
     );
     eprintln!("{stdout}");
+    let freed = servos_freed(&emu);
     let b = emu.board.lock().unwrap();
     assert!(b.malformed.is_empty(), "{:?}", b.malformed);
     // 2 s at 50 Hz, plus the timed soft start and stand-down moves.
@@ -465,10 +466,26 @@ fn serial_walks_the_robot_against_the_ssc32_emulator() {
     }
     // The walk moved the servos, and the stand-down freed all 18 of them.
     assert!(b.frames.iter().filter(|(m, _)| !m.is_empty()).count() > 50);
-    let mut freed = b.freed.clone();
-    freed.sort_unstable();
-    freed.dedup();
     assert_eq!(freed.len(), 18, "{freed:?}");
+}
+
+/// The channels the emulated board has seen freed, once all 18 are or after 2 s: the emulator
+/// reads the pseudo-terminal on its own thread and may not yet have taken in the last bytes
+/// the process wrote before it exited (the stand-down's frees).
+fn servos_freed(emu: &hexapod_driver::emulator::Emulator) -> Vec<u8> {
+    let freed = || {
+        let mut f = emu.board.lock().unwrap().freed.clone();
+        f.sort_unstable();
+        f.dedup();
+        f
+    };
+    for _ in 0..100 {
+        if freed().len() == 18 {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    freed()
 }
 
 #[test]
@@ -728,10 +745,7 @@ fn ctrl_c_stands_the_robot_down_and_frees_the_servos() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(stdout.contains("frames"), "{stdout}");
-    let b = emu.board.lock().unwrap();
-    let mut freed = b.freed.clone();
-    freed.sort_unstable();
-    freed.dedup();
+    let freed = servos_freed(&emu);
     assert_eq!(freed.len(), 18, "{freed:?}");
 }
 
@@ -986,13 +1000,11 @@ fn serial_teleop_drives_the_board_and_an_emergency_stop_frees_the_servos() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(f64::NAN);
     assert!((2.5..2.8).contains(&at), "{stdout}");
+    let freed = servos_freed(&emu);
     let b = emu.board.lock().unwrap();
     assert!(b.malformed.is_empty(), "{:?}", b.malformed);
     // It walked (the servos moved every frame), then every servo was freed.
     assert!(b.frames.iter().filter(|(m, _)| !m.is_empty()).count() > 60);
-    let mut freed = b.freed.clone();
-    freed.sort_unstable();
-    freed.dedup();
     assert_eq!(freed.len(), 18, "{freed:?}");
 }
 
