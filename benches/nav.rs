@@ -9,7 +9,8 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use hexapod_kinematics::nalgebra::Vector2;
 use hexapod_nav::motion::LinePoints;
 use hexapod_nav::{
-    Course, Goal, Graph, LineTracker, LineTrackerConfig, Mission, MissionConfig, Perception,
+    Course, Goal, Graph, LineTracker, LineTrackerConfig, LineView, Mission, MissionConfig,
+    Perception, TapeEstimate,
 };
 
 fn nav(c: &mut Criterion) {
@@ -45,6 +46,36 @@ fn nav(c: &mut Criterion) {
         b.iter(|| tracker.step(black_box(near), black_box(far), black_box(0.02)))
     });
 
+    // The view's perception with a full trail (the tape fit) and a step on the tape.
+    let mut view = LineView::new();
+    for k in 0..40 {
+        view.moved(Vector2::new(0.01, 0.0), 0.002);
+        view.update(
+            [
+                Vector2::new(0.11, 0.01 + 0.0005 * k as f64),
+                Vector2::new(0.5, 0.05),
+            ],
+            false,
+        );
+    }
+    assert!(
+        view.perception(Vector2::zeros(), 0.0)
+            .line
+            .and_then(|l| l.tape)
+            .is_some()
+    );
+    c.bench_function("line_view/perception_with_trail", |b| {
+        b.iter(|| black_box(&view).perception(black_box(Vector2::zeros()), 0.0))
+    });
+    let tape = TapeEstimate {
+        offset_m: 0.01,
+        heading_rad: 0.05,
+        curvature_per_m: 1.0,
+    };
+    c.bench_function("line_tracker/step_on_tape", |b| {
+        b.iter(|| tracker.step_on_tape(black_box(&tape), black_box(0.02)))
+    });
+
     let mut mission = Mission::new(
         Arc::new(course),
         0,
@@ -53,7 +84,11 @@ fn nav(c: &mut Criterion) {
     )
     .expect("the seed's route");
     let p = Perception {
-        line: Some(LinePoints { near, far }),
+        line: Some(LinePoints {
+            near,
+            far,
+            tape: None,
+        }),
         crossroad: false,
         // No progress reported, so that the follow never ends however long the benchmark.
         moved: Vector2::zeros(),

@@ -143,7 +143,7 @@ fn stage_times(frames: &[ImageFrame], downsample: bool, reps: usize) -> ([f64; 1
             time(
                 7,
                 &mut t,
-                Box::new(|| reference.junctions(p.junction_px * scale)),
+                Box::new(|| reference.junctions(p.junction_px * scale, w)),
             );
             time(
                 8,

@@ -61,12 +61,31 @@ struct Run {
     trace: Vec<(f64, f64, f64)>,
 }
 
+/// The simulator's step and the tracker's stride of a run.
+#[derive(Clone, Copy)]
+struct Setup {
+    dt_s: f64,
+    step_length_m: f64,
+}
+
+/// A 2 ms step, 0.06 m strides.
+const QUICK: Setup = Setup {
+    dt_s: 0.002,
+    step_length_m: 0.06,
+};
+
+/// The main job's 0.5 ms step and 0.05 m strides.
+const MISSION: Setup = Setup {
+    dt_s: 0.0005,
+    step_length_m: 0.05,
+};
+
 /// Walk the tracker from `start` for `seconds`.
-fn track(course: &Course, start: BodyPose, seconds: f64) -> Run {
+fn track(course: &Course, start: BodyPose, seconds: f64, setup: Setup) -> Run {
     let robot = Robot::seed();
     let gait_cfg = GaitConfig::default_gait();
     let mut params = SimParams {
-        dt_s: 0.002,
+        dt_s: setup.dt_s,
         ..SimParams::default()
     };
     // Feet that grip: with the seed's viscous friction the loaded feet creep, the body yaws
@@ -85,7 +104,7 @@ fn track(course: &Course, start: BodyPose, seconds: f64) -> Run {
     );
     let mut gait = Generator::new(&robot, &gait_cfg).unwrap();
     let mut tracker = LineTracker::new(LineTrackerConfig {
-        step_length_m: 0.06,
+        step_length_m: setup.step_length_m,
         ..LineTrackerConfig::default()
     })
     .unwrap();
@@ -112,7 +131,7 @@ fn track(course: &Course, start: BodyPose, seconds: f64) -> Run {
             );
         }
         let cmd = match view.perception(moved, turned).line {
-            Some(l) => tracker.step(l.near, l.far, dt),
+            Some(l) => tracker.track(&l, dt),
             None => hexapod_kinematics::GaitCommand::STOP,
         };
         let g = gait.step(&cmd, dt).unwrap();
@@ -198,14 +217,20 @@ fn check(name: &str, run: &Run) {
 fn converges_from_30_degrees_off_and_10_cm_beside_a_straight_line() {
     let c = course(&[[0.0, 0.0], [8.0, 0.0]]);
     let start = BodyPose::new(Vector3::new(0.4, 0.10, 0.15), -30f64.to_radians(), 0.0, 0.0);
-    check("straight, 30° off, 0.10 m beside", &track(&c, start, 45.0));
+    check(
+        "straight, 30° off, 0.10 m beside",
+        &track(&c, start, 45.0, QUICK),
+    );
 }
 
 #[test]
 fn converges_from_5_cm_beside_a_straight_line() {
     let c = course(&[[0.0, 0.0], [8.0, 0.0]]);
     let start = BodyPose::new(Vector3::new(0.4, -0.05, 0.15), 0.0, 0.0, 0.0);
-    check("straight, parallel 0.05 m beside", &track(&c, start, 45.0));
+    check(
+        "straight, parallel 0.05 m beside",
+        &track(&c, start, 45.0, QUICK),
+    );
 }
 
 /// A 0.5 m radius curve: 2 m straight, a right-angle corner rounded at the course's sharpest
@@ -216,15 +241,13 @@ fn curve() -> Course {
 }
 
 #[test]
-#[ignore = "not met yet: the tracker cuts the 0.5 m curve by 0.033 m after this start (target: \
-            overshoot under 0.02 m); run with --ignored"]
 fn converges_from_30_degrees_off_and_10_cm_beside_a_curve() {
     // Starting on the curve's approach, off the line, the tracker must settle and hold it
     // around the 0.5 m radius corner.
     let start = BodyPose::new(Vector3::new(0.4, -0.10, 0.15), 30f64.to_radians(), 0.0, 0.0);
     check(
         "curve, 30° off, 0.10 m beside",
-        &track(&curve(), start, 45.0),
+        &track(&curve(), start, 45.0, QUICK),
     );
 }
 
@@ -233,6 +256,80 @@ fn converges_from_5_cm_beside_a_curve() {
     let start = BodyPose::new(Vector3::new(0.4, 0.05, 0.15), 0.0, 0.0, 0.0);
     check(
         "curve, parallel 0.05 m beside",
-        &track(&curve(), start, 45.0),
+        &track(&curve(), start, 45.0, QUICK),
+    );
+}
+
+/// Both curve scenarios again at the main job's simulator step and stride.
+#[test]
+fn holds_the_curve_at_the_missions_step_and_stride() {
+    for (name, start) in [
+        (
+            "curve, 30° off, 0.10 m beside (0.5 ms, 0.05 m)",
+            BodyPose::new(Vector3::new(0.4, -0.10, 0.15), 30f64.to_radians(), 0.0, 0.0),
+        ),
+        (
+            "curve, parallel 0.05 m beside (0.5 ms, 0.05 m)",
+            BodyPose::new(Vector3::new(0.4, 0.05, 0.15), 0.0, 0.0, 0.0),
+        ),
+    ] {
+        check(name, &track(&curve(), start, 45.0, MISSION));
+    }
+}
+
+/// The detector finds both goal points of the tape — where it enters the view and where it
+/// leaves — from poses along the 0.5 m curve: on the tape and 1.5 cm to either side, facing
+/// along it and 5° to either side. Where the tape leaves through a side of the frame, near a
+/// corner, or under a highlight, its edges break into pieces; the frames counted are those in
+/// which the tape's centre line (projected with the camera model) crosses the border twice.
+#[test]
+fn both_goal_points_are_seen_round_the_curve() {
+    let c = curve();
+    let (cam, _) = seed_camera().unwrap();
+    let cam = cam.scaled(0.5, 176, 143);
+    let mut renderer = Renderer::new(cam, RenderOptions::realistic());
+    let mut detector = Detector::new(DetectorConfig::default()).unwrap();
+    let tape = c.edges[0].tape.as_ref().unwrap();
+    let mut frame = ImageFrame::default();
+    let (mut frames, mut both) = (0u64, 0u64);
+    // From 0.8 m before the corner to 0.3 m after it.
+    for k in 0..=220 {
+        let s = 0.7 + 0.005 * k as f64;
+        let p = tape.point_at(s);
+        let q = tape.point_at(s + 0.001);
+        let heading = (q.y - p.y).atan2(q.x - p.x);
+        let left = Vector2::new(-heading.sin(), heading.cos());
+        for side in [-0.015, 0.0, 0.015] {
+            for turn in [-5f64, 0.0, 5.0] {
+                let at = p + left * side;
+                let yaw = heading + turn.to_radians();
+                let pose = BodyPose::new(Vector3::new(at.x, at.y, 0.15), yaw, 0.0, 0.0);
+                let (cos, sin) = (yaw.cos(), yaw.sin());
+                let mut crossings = 0;
+                let mut was_in = false;
+                for j in 0..=2000 {
+                    let w = tape.point_at(tape.length() * j as f64 / 2000.0) - at;
+                    let b = Vector3::new(cos * w.x + sin * w.y, -sin * w.x + cos * w.y, -0.15);
+                    let is_in = renderer.camera.project_body(&b).is_some_and(|q| {
+                        (0.0..=176.0).contains(&q.x) && (0.0..=143.0).contains(&q.y)
+                    });
+                    crossings += u32::from(j > 0 && is_in != was_in);
+                    was_in = is_in;
+                }
+                if crossings != 2 {
+                    continue;
+                }
+                renderer.render(&c, &pose, 0.0, frames, &mut frame);
+                let d = detector.detect_frame(&frame).unwrap();
+                frames += 1;
+                both += u64::from(d.goals_input.len() == 2);
+            }
+        }
+    }
+    eprintln!("both goal points in {both} of {frames} frames");
+    assert!(frames > 1900, "only {frames} frames");
+    assert!(
+        both * 100 >= frames * 90,
+        "both goal points in only {both} of {frames} frames"
     );
 }

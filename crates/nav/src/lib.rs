@@ -37,7 +37,7 @@ pub use course::{
     BlockConfig, Course, CourseConfig, Edge, EdgeKind, FloorRegion, HumpsConfig, Material, Node,
     NodeKind, RampConfig, Segment, StepsConfig, Tape, TerrainConfig, Traversal,
 };
-pub use line_tracker::{LineTracker, LineTrackerConfig};
+pub use line_tracker::{LineTracker, LineTrackerConfig, TapeEstimate};
 pub use mission::{Goal, Mission, MissionConfig, MissionOutput, MissionStatus, Perception};
 pub use motion::{MotionCommand, MotionConfig, MotionManager, MotionOutput, MotionStatus};
 pub use transfer::{Action, QueuedCommand, StopCriterion};

@@ -27,10 +27,36 @@
 //! Anti-windup: an integrator only integrates while its output is unsaturated or the error
 //! drives the output back from its limit (conditional integration), and its contribution alone
 //! is bounded by the output limit.
+//!
+//! # On the tape under the body
+//!
+//! The seed's errors are measured where the tape crosses the image's border. On a 0.5 m radius
+//! curve that misleads both loops: P2 comes round the corner 0.3–0.6 m ahead, so the Ω loop
+//! turns the body early; and with the body on the arc P1 lies κx₁²/2 inside it, so the D loop
+//! steps inwards. The two loops settle with the body 0.033 m inside the curve (the seed's
+//! scenario 30° off and 0.10 m beside, at 0.06 m strides), beyond the 0.02 m allowed.
+//!
+//! So once the robot has walked onto tape it saw, the loops steer by the tape under the body:
+//! [`crate::LineView`] keeps the near goal points of the last frames, carried along with the
+//! body's dead-reckoned motion (a trail from 0.15 m behind the body to where the tape enters the
+//! view), and [`TapeEstimate::fit`] fits a parabola to it. [`LineTracker::step_on_tape`] then
+//! uses the same two PI loops and gains, with Ω_error = −(the tape's direction abeam of the body
+//! centre) and D_error = the tape's offset there, and adds to θ the rotation per step that walks
+//! the tape's curvature at the commanded stride. On an arc with the body on it and along it,
+//! both errors are zero and θ = v κ. Measured on the thesis model (`tests/line_tracking.rs`):
+//! the 30°-off curve is held within 0.0074 m (was 0.033 m), and all four of the seed's
+//! scenarios settle within 0.01 m and 2° after at most 2.02 m with at most 0.013 m overshoot,
+//! at 0.06 m strides and 2 ms steps and, on the curve, at the main job's 0.05 m and 0.5 ms.
+//! The trail needs 0.06 m of span, so the seed's law still steers when tracking starts, after a
+//! crossroad (whose near goal may lie on any branch, so a crossroad in view clears the trail),
+//! and whenever the trail is not one smooth tape (RMS residual above 4 mm, or curvature beyond
+//! 3 /m: the course's sharpest curve is 2 /m).
 
 use hexapod_kinematics::GaitCommand;
-use hexapod_kinematics::nalgebra::Vector2;
+use hexapod_kinematics::nalgebra::{Matrix3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
+
+use crate::motion::LinePoints;
 use thiserror::Error;
 
 /// Gains, limits and geometry of the line tracker.
@@ -158,12 +184,86 @@ pub struct TrackingErrors {
     pub d: f64,
 }
 
+/// The tape under the body, from the floor points where the line entered the view over the
+/// last steps (see [`crate::LineView`]): what the two loops steer by once the body has walked
+/// onto a stretch of tape it has seen.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TapeEstimate {
+    /// Distance from the body centre to the tape, m, positive when the tape is to the left.
+    pub offset_m: f64,
+    /// The tape's direction abeam of the body centre against the body's x axis, rad (positive:
+    /// the tape turns away to the left).
+    pub heading_rad: f64,
+    /// The tape's curvature there, 1/m (positive: it bends to the left).
+    pub curvature_per_m: f64,
+}
+
+impl TapeEstimate {
+    /// Least-squares fit of a parabola to tape points (body frame, m), in the frame of their
+    /// chord from `points[0]` to the last point: y′ = a + b x′ + c x′². `None` when the points
+    /// span less than `min_span_m` along the chord, stray from the parabola by more than
+    /// `max_rms_m` (root mean square), bend more sharply than `max_curvature_per_m`, or the fit
+    /// is not finite.
+    pub fn fit(
+        points: &[Vector2<f64>],
+        min_span_m: f64,
+        max_rms_m: f64,
+        max_curvature_per_m: f64,
+    ) -> Option<Self> {
+        let (first, last) = (*points.first()?, *points.last()?);
+        let chord = last - first;
+        let span = chord.norm();
+        if !(span >= min_span_m && span > 0.0) {
+            return None;
+        }
+        let (cos, sin) = (chord.x / span, chord.y / span);
+        let local = |p: &Vector2<f64>| Vector2::new(cos * p.x + sin * p.y, -sin * p.x + cos * p.y);
+        // Normal equations in x′ about the body centre's x′ (= 0: the body is the origin).
+        let mut m = Matrix3::zeros();
+        let mut r = Vector3::zeros();
+        for p in points {
+            let q = local(p);
+            let v = Vector3::new(1.0, q.x, q.x * q.x);
+            m += v * v.transpose();
+            r += v * q.y;
+        }
+        // A short trail says little of the curvature: a weak prior pulls c towards 0, as much
+        // as one more point at x′ ≈ 0.06 m lying on the fitted line would (a 0.3 % pull on a
+        // trail of 0.26 m).
+        m[(2, 2)] += 1e-5;
+        let [a, b, c] = m.lu().solve(&r)?.into();
+        // Not one smooth tape (points of two branches, or dead reckoning gone wrong).
+        let square_sum: f64 = points
+            .iter()
+            .map(|p| {
+                let q = local(p);
+                (q.y - a - b * q.x - c * q.x * q.x).powi(2)
+            })
+            .sum();
+        if square_sum > points.len() as f64 * max_rms_m * max_rms_m {
+            return None;
+        }
+        let slope = 1.0 + b * b;
+        let e = TapeEstimate {
+            offset_m: a / slope.sqrt(),
+            heading_rad: sin.atan2(cos) + b.atan(),
+            curvature_per_m: 2.0 * c / slope.powf(1.5),
+        };
+        let finite = [e.offset_m, e.heading_rad, e.curvature_per_m]
+            .iter()
+            .all(|v| v.is_finite());
+        (finite && e.curvature_per_m.abs() <= max_curvature_per_m).then_some(e)
+    }
+}
+
 /// The two-PI-loop line tracker.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LineTracker {
     cfg: LineTrackerConfig,
     omega: Pi,
     d: Pi,
+    /// Curvature fed forward by the last step, 1/m.
+    curvature: f64,
 }
 
 impl LineTracker {
@@ -173,6 +273,7 @@ impl LineTracker {
             cfg,
             omega: Pi::default(),
             d: Pi::default(),
+            curvature: 0.0,
         })
     }
 
@@ -184,6 +285,7 @@ impl LineTracker {
     pub fn reset(&mut self) {
         self.omega = Pi::default();
         self.d = Pi::default();
+        self.curvature = 0.0;
     }
 
     /// The error signals of §20.1 for a near point `near` (P1) and a far point `far` (P2).
@@ -192,6 +294,52 @@ impl LineTracker {
             omega: -(far.y).atan2(far.x - self.cfg.tip_x_m),
             d: near.y,
         }
+    }
+
+    /// One control step on what the robot sees of the line: on the tape under the body
+    /// ([`LineTracker::step_on_tape`]) once the view has a trail of it, else by the goal
+    /// points ([`LineTracker::step`], the seed's law).
+    pub fn track(&mut self, line: &LinePoints, dt: f64) -> GaitCommand {
+        match &line.tape {
+            Some(tape) => self.step_on_tape(tape, dt),
+            None => self.step(line.near, line.far, dt),
+        }
+    }
+
+    /// One control step on the tape under the body ([`TapeEstimate`]): Ω_error is the tape's
+    /// direction there and D_error its offset, and θ carries the rotation per step that walks
+    /// the tape's curvature at the commanded step length (feed-forward), so that on a curve
+    /// neither loop needs an error to follow it. Non-finite inputs give [`GaitCommand::STOP`].
+    pub fn step_on_tape(&mut self, tape: &TapeEstimate, dt: f64) -> GaitCommand {
+        let finite = [tape.offset_m, tape.heading_rad, tape.curvature_per_m]
+            .iter()
+            .all(|v| v.is_finite());
+        if !(finite && dt.is_finite() && dt >= 0.0) {
+            return GaitCommand::STOP;
+        }
+        let c = &self.cfg;
+        let omega = -tape.heading_rad;
+        let feed = c.step_length_m * tape.curvature_per_m;
+        let rotation = (feed
+            + self
+                .omega
+                .step(c.c_p_omega, c.c_i_omega, c.max_rotation_rad, omega, dt))
+        .clamp(-c.max_rotation_rad, c.max_rotation_rad);
+        let direction = self
+            .d
+            .step(c.c_p_d, c.c_i_d, c.max_direction_rad, tape.offset_m, dt);
+        self.curvature = tape.curvature_per_m;
+        GaitCommand {
+            step_length: c.step_length_m,
+            direction,
+            rotation,
+        }
+    }
+
+    /// The curvature the last step fed forward into θ, 1/m (0 after [`LineTracker::step`]):
+    /// a caller that shortens the step keeps the path's curvature by scaling this part of θ.
+    pub fn curvature_feed_forward(&self) -> f64 {
+        self.curvature
     }
 
     /// One control step: goal points in the body frame (m), `dt` since the last step (s).
@@ -203,6 +351,7 @@ impl LineTracker {
             return GaitCommand::STOP;
         }
         let e = self.errors(near, far);
+        self.curvature = 0.0;
         let c = &self.cfg;
         let rotation = self
             .omega
@@ -257,6 +406,110 @@ mod tests {
         // Back on the line: the outputs leave the limits at once (no stored wind-up).
         let c = t.step(Vector2::new(0.18, 0.0), Vector2::new(0.48, 0.0), 0.02);
         assert!(c.rotation.abs() < 0.05 && c.direction.abs() < 0.05, "{c:?}");
+    }
+
+    /// Points of a tape that passes the body centre at `offset` (m, positive left) heading
+    /// `heading` (rad) and bends with `curvature` (1/m), from 0.15 m behind the body to the
+    /// near edge of the view: an arc (or a line), sampled every 5 mm of arc length.
+    fn tape_points(offset: f64, heading: f64, curvature: f64) -> Vec<Vector2<f64>> {
+        let (t, n) = (
+            Vector2::new(heading.cos(), heading.sin()),
+            Vector2::new(-heading.sin(), heading.cos()),
+        );
+        let abeam = n * offset;
+        (0..=52)
+            .map(|k| {
+                let s = -0.15 + 0.005 * k as f64;
+                if curvature == 0.0 {
+                    abeam + t * s
+                } else {
+                    let (r, a) = (1.0 / curvature, s * curvature);
+                    abeam + t * (r * a.sin()) + n * (r * (1.0 - a.cos()))
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_tape_fit_recovers_offset_heading_and_curvature() {
+        for (offset, heading, curvature) in [
+            (0.0, 0.0, 0.0),
+            (0.03, -0.2, 0.0),
+            (-0.02, 0.1, 2.0),
+            (0.01, 0.3, -2.0),
+            (0.0, 0.0, 1.0),
+        ] {
+            let e = TapeEstimate::fit(&tape_points(offset, heading, curvature), 0.06, 0.004, 3.0)
+                .expect("a fit");
+            // The circle's own offset and heading at the body (its point nearest the body centre
+            // is the one abeam, where it runs along `heading`).
+            assert!((e.offset_m - offset).abs() < 5e-4, "{e:?} for {offset}");
+            assert!(
+                (e.heading_rad - heading).abs() < 5e-3,
+                "{e:?} for {heading}"
+            );
+            assert!(
+                (e.curvature_per_m - curvature).abs() < 0.05,
+                "{e:?} for {curvature}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_tape_fit_refuses_what_is_not_one_smooth_tape() {
+        // Too short a span.
+        let short = &tape_points(0.0, 0.0, 0.0)[..10];
+        assert!(TapeEstimate::fit(short, 0.06, 0.004, 3.0).is_none());
+        // Two branches: straight, then 40° to the left from the body on.
+        let mut branches = tape_points(0.0, 0.0, 0.0);
+        for p in branches.iter_mut().filter(|p| p.x > 0.0) {
+            *p = Vector2::new(
+                p.x * 40f64.to_radians().cos(),
+                p.x * 40f64.to_radians().sin(),
+            );
+        }
+        assert!(TapeEstimate::fit(&branches, 0.06, 0.004, 3.0).is_none());
+        // Sharper than the course's sharpest curve.
+        assert!(TapeEstimate::fit(&tape_points(0.0, 0.0, 5.0), 0.06, 0.004, 3.0).is_none());
+        assert!(TapeEstimate::fit(&[], 0.06, 0.004, 3.0).is_none());
+    }
+
+    #[test]
+    fn on_the_tape_the_tracker_walks_its_curvature() {
+        let mut t = tracker();
+        let v = t.config().step_length_m;
+        // On a 1/m curve, on the tape and along it: the rotation per step that walks the curve,
+        // no sideways step.
+        let on = TapeEstimate {
+            offset_m: 0.0,
+            heading_rad: 0.0,
+            curvature_per_m: 1.0,
+        };
+        let c = t.step_on_tape(&on, 0.02);
+        assert_eq!(c.rotation, v * 1.0);
+        assert_eq!(c.direction, 0.0);
+        assert_eq!(c.step_length, v);
+        assert_eq!(t.curvature_feed_forward(), 1.0);
+        // Tape turning away to the left and lying to the left: turn left and step left.
+        let mut t = tracker();
+        let off = TapeEstimate {
+            offset_m: 0.02,
+            heading_rad: 0.1,
+            curvature_per_m: 0.0,
+        };
+        let c = t.step_on_tape(&off, 0.02);
+        let expected = 0.35 * 0.1 + 0.01 * 0.1 * 0.02;
+        assert!((c.rotation - expected).abs() < 1e-12, "{c:?}");
+        assert!((c.direction - (3.0 * 0.02 + 0.3 * 0.02 * 0.02)).abs() < 1e-12);
+        // The seed's law feeds nothing forward.
+        t.step(Vector2::new(0.18, 0.0), Vector2::new(0.48, 0.0), 0.02);
+        assert_eq!(t.curvature_feed_forward(), 0.0);
+        // Non-finite estimates stop.
+        let bad = TapeEstimate {
+            curvature_per_m: f64::NAN,
+            ..on
+        };
+        assert_eq!(t.step_on_tape(&bad, 0.02), GaitCommand::STOP);
     }
 
     #[test]

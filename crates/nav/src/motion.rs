@@ -21,7 +21,7 @@ use hexapod_kinematics::GaitCommand;
 use hexapod_kinematics::nalgebra::Vector2;
 use thiserror::Error;
 
-use crate::line_tracker::{LineTracker, LineTrackerConfig, TrackerConfigError};
+use crate::line_tracker::{LineTracker, LineTrackerConfig, TapeEstimate, TrackerConfigError};
 use crate::transfer::StopCriterion;
 
 /// The line's goal points on the floor, body frame, m.
@@ -31,6 +31,8 @@ pub struct LinePoints {
     pub near: Vector2<f64>,
     /// P2: the far goal point.
     pub far: Vector2<f64>,
+    /// The tape under the body, once the robot has walked onto tape it saw enter the view.
+    pub tape: Option<TapeEstimate>,
 }
 
 /// What the robot perceives in one tick.
@@ -444,11 +446,15 @@ impl MotionManager {
         let gait = match self.command.action {
             MotionAction::FollowLine => match p.line {
                 Some(l) => {
-                    let g = self.tracker.step(l.near, l.far, dt);
+                    let g = self.tracker.track(&l, dt);
+                    let step_length = g
+                        .step_length
+                        .min(self.stable_step(g.direction) * (1.0 - 0.5 * g.rotation.abs()));
+                    // A shorter step walks the same curve with less rotation.
+                    let curve = self.tracker.curvature_feed_forward();
                     GaitCommand {
-                        step_length: g
-                            .step_length
-                            .min(self.stable_step(g.direction) * (1.0 - 0.5 * g.rotation.abs())),
+                        step_length,
+                        rotation: g.rotation - curve * (g.step_length - step_length),
                         ..g
                     }
                 }

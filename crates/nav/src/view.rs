@@ -4,6 +4,7 @@
 
 use hexapod_kinematics::nalgebra::{Rotation2, Vector2};
 
+use crate::line_tracker::TapeEstimate;
 use crate::motion::{LinePoints, Perception};
 
 /// The newest floor points, carried along with the body's motion.
@@ -15,12 +16,43 @@ pub struct LineView {
     end: Option<Vector2<f64>>,
     crossroad: bool,
     seen: bool,
+    /// Tape points where the line entered the view (the near goal point of past frames),
+    /// oldest first, moved with the body: the tape the robot has walked onto.
+    trail: Vec<Vector2<f64>>,
+    /// Frames in a row whose goal points did not continue the trail.
+    trail_misses: u32,
 }
+
+/// A new near point is added to the trail once it is this far from the newest one, m.
+const TRAIL_SPACING_M: f64 = 0.005;
+/// A near point farther than this from the newest trail point starts a new trail: the view
+/// has moved onto another tape (a branch, or the line found again elsewhere), m.
+const TRAIL_JUMP_M: f64 = 0.04;
+/// After this many frames in a row without a goal point that continues the trail, the trail
+/// starts anew from the near point.
+const TRAIL_RESTART_FRAMES: u32 = 3;
+/// Only goal points this near the body centre continue the trail, m: where the tape enters
+/// the view (the seed's camera sees the floor from 0.11 m ahead), not where it leaves it far
+/// ahead, whose place after the body's dead-reckoned motion is less certain.
+const TRAIL_REACH_M: f64 = 0.3;
+/// Trail points this far behind the body centre are forgotten, m.
+const TRAIL_BEHIND_M: f64 = 0.15;
+/// The tape estimate needs a trail spanning at least this much, m.
+const TRAIL_MIN_SPAN_M: f64 = 0.06;
+/// A trail that strays from its fitted parabola by more than this (root mean square) is not
+/// one smooth tape, m.
+const TRAIL_MAX_RMS_M: f64 = 0.004;
+/// Nor is a trail bending more sharply than this, 1/m: the course has no curve of less than
+/// 0.5 m radius (2 /m).
+const TRAIL_MAX_CURVATURE_PER_M: f64 = 3.0;
+/// Most trail points kept.
+const TRAIL_POINTS: usize = 64;
 
 impl LineView {
     pub fn new() -> Self {
         Self {
             points: Vec::with_capacity(16),
+            trail: Vec::with_capacity(TRAIL_POINTS),
             ..Self::default()
         }
     }
@@ -51,15 +83,85 @@ impl LineView {
         );
         self.crossroad = crossroad;
         self.seen = true;
+        if crossroad {
+            // The near goal point may lie on any of the branches.
+            self.trail.clear();
+        } else {
+            self.extend_trail();
+        }
+    }
+
+    /// Continue the trail with the goal point nearest its newest point, or start it anew from
+    /// the near point when no goal has continued it for [`TRAIL_RESTART_FRAMES`] frames.
+    fn extend_trail(&mut self) {
+        let Some(near) = self.near().filter(|p| p.norm() <= TRAIL_REACH_M) else {
+            self.trail_misses += 1;
+            return;
+        };
+        let next = match self.trail.last() {
+            None => near,
+            Some(last) => {
+                let (next, gap) = self
+                    .points
+                    .iter()
+                    .filter(|p| p.norm() <= TRAIL_REACH_M)
+                    .map(|p| (*p, (p - last).norm()))
+                    .min_by(|a, b| a.1.total_cmp(&b.1))
+                    .unwrap_or((near, f64::INFINITY));
+                if gap < TRAIL_SPACING_M {
+                    self.trail_misses = 0;
+                    return;
+                }
+                if gap > TRAIL_JUMP_M {
+                    self.trail_misses += 1;
+                    if self.trail_misses < TRAIL_RESTART_FRAMES {
+                        return;
+                    }
+                    self.trail.clear();
+                    near
+                } else {
+                    next
+                }
+            }
+        };
+        self.trail_misses = 0;
+        if self.trail.len() == TRAIL_POINTS {
+            self.trail.remove(0);
+        }
+        self.trail.push(next);
+    }
+
+    /// The near goal point P1: the one nearest the robot.
+    fn near(&self) -> Option<Vector2<f64>> {
+        self.points
+            .iter()
+            .min_by(|a, b| a.norm().total_cmp(&b.norm()))
+            .copied()
+    }
+
+    /// The trail of tape points the near point has passed over, oldest first, body frame, m.
+    pub fn trail(&self) -> &[Vector2<f64>] {
+        &self.trail
     }
 
     /// The body moved by `d` (m, its frame at the start of the motion) and turned by `turn`
     /// (rad): keep the points where they are on the floor.
     pub fn moved(&mut self, d: Vector2<f64>, turn: f64) {
         let r = Rotation2::new(-turn);
-        for p in self.points.iter_mut().chain(self.end.as_mut()) {
+        for p in self
+            .points
+            .iter_mut()
+            .chain(self.end.as_mut())
+            .chain(self.trail.iter_mut())
+        {
             *p = r * (*p - d);
         }
+        let behind = self
+            .trail
+            .iter()
+            .take_while(|p| p.x < -TRAIL_BEHIND_M)
+            .count();
+        self.trail.drain(..behind);
     }
 
     /// The floor points, body frame, m.
@@ -78,12 +180,9 @@ impl LineView {
     /// mission leans the choice towards its branch's side (see
     /// [`crate::mission::Mission::far_point_aim_rad`]).
     pub fn perception_aimed(&self, moved: Vector2<f64>, turned: f64, aim: f64) -> Perception {
-        let line = if self.seen && !self.points.is_empty() {
-            let near = *self
-                .points
-                .iter()
-                .min_by(|a, b| a.norm().total_cmp(&b.norm()))
-                .unwrap_or(&self.points[0]);
+        let line = if self.seen
+            && let Some(near) = self.near()
+        {
             let far = self
                 .points
                 .iter()
@@ -95,7 +194,16 @@ impl LineView {
                 })
                 .copied()
                 .unwrap_or(near);
-            Some(LinePoints { near, far })
+            Some(LinePoints {
+                near,
+                far,
+                tape: TapeEstimate::fit(
+                    &self.trail,
+                    TRAIL_MIN_SPAN_M,
+                    TRAIL_MAX_RMS_M,
+                    TRAIL_MAX_CURVATURE_PER_M,
+                ),
+            })
         } else {
             None
         };
@@ -161,6 +269,93 @@ mod tests {
             Vector2::new(f64::NAN, 0.0),
         ]);
         assert!(v.points().is_empty());
+    }
+
+    /// Walk `steps` of 1 cm along a straight tape 2 cm to the left, seeing its near point
+    /// where it enters the view (0.11 m ahead) and its far point, in the frame after each step.
+    fn walk_beside_a_tape(v: &mut LineView, steps: usize) {
+        for _ in 0..steps {
+            v.moved(Vector2::new(0.01, 0.0), 0.0);
+            v.update([Vector2::new(0.11, 0.02), Vector2::new(0.6, 0.02)], false);
+        }
+    }
+
+    #[test]
+    fn the_trail_is_the_tape_the_body_walks_onto() {
+        let mut v = LineView::new();
+        walk_beside_a_tape(&mut v, 3);
+        // Too short a trail yet: the seed's goal points alone.
+        assert!(
+            v.perception(Vector2::zeros(), 0.0)
+                .line
+                .unwrap()
+                .tape
+                .is_none()
+        );
+        walk_beside_a_tape(&mut v, 27);
+        // Near points only, carried back with the body, up to 0.15 m behind it.
+        let trail = v.trail();
+        assert!(
+            trail
+                .iter()
+                .all(|p| (p.y - 0.02).abs() < 1e-12 && p.x <= 0.11 + 1e-12)
+        );
+        assert!(
+            trail[0].x >= -TRAIL_BEHIND_M && trail[0].x < -0.14,
+            "{:?}",
+            trail[0]
+        );
+        let tape = v
+            .perception(Vector2::zeros(), 0.0)
+            .line
+            .unwrap()
+            .tape
+            .unwrap();
+        assert!((tape.offset_m - 0.02).abs() < 1e-9, "{tape:?}");
+        assert!(tape.heading_rad.abs() < 1e-9 && tape.curvature_per_m.abs() < 1e-6);
+        // Turning in place by 0.1 rad left: the tape now runs 0.1 rad to the right.
+        v.moved(Vector2::zeros(), 0.1);
+        let tape = v
+            .perception(Vector2::zeros(), 0.0)
+            .line
+            .unwrap()
+            .tape
+            .unwrap();
+        assert!((tape.heading_rad + 0.1).abs() < 1e-9, "{tape:?}");
+    }
+
+    #[test]
+    fn the_trail_keeps_to_its_tape() {
+        let mut v = LineView::new();
+        walk_beside_a_tape(&mut v, 20);
+        let n = v.trail().len();
+        // A frame with the far point only does not extend it, nor do two more; the trail
+        // carries on when the near point comes back.
+        for _ in 0..3 {
+            v.moved(Vector2::new(0.01, 0.0), 0.0);
+            v.update([Vector2::new(0.6, 0.02)], false);
+        }
+        assert_eq!(v.trail().len(), n);
+        walk_beside_a_tape(&mut v, 1);
+        assert_eq!(v.trail().len(), n + 1);
+        // Another tape's near point 5 cm away is a jump: not taken at once, but after three
+        // frames in a row it starts a new trail.
+        for k in 0..3 {
+            v.moved(Vector2::new(0.01, 0.0), 0.0);
+            v.update([Vector2::new(0.11, -0.05)], false);
+            assert_eq!(v.trail().len() == 1, k == 2, "frame {k}");
+        }
+        // A crossroad in view clears it: the near goal may lie on any branch.
+        walk_beside_a_tape(&mut v, 10);
+        v.update([Vector2::new(0.11, 0.02), Vector2::new(0.3, 0.13)], true);
+        assert!(v.trail().is_empty());
+        assert!(
+            v.perception(Vector2::zeros(), 0.0)
+                .line
+                .unwrap()
+                .tape
+                .is_none()
+        );
     }
 
     #[test]

@@ -14,7 +14,7 @@ use hexapod_nav::mission::{
 use hexapod_nav::motion::{LinePoints, MotionAction, MotionFailure};
 use hexapod_nav::{
     Course, Goal, Mission, MissionConfig, MissionStatus, MotionCommand, MotionConfig,
-    MotionManager, MotionStatus, Perception, StopCriterion, Traversal,
+    MotionManager, MotionStatus, Perception, StopCriterion, TapeEstimate, Traversal,
 };
 
 const DT: f64 = 0.02;
@@ -25,6 +25,7 @@ fn on_line() -> Option<LinePoints> {
     Some(LinePoints {
         near: Vector2::new(0.18, 0.0),
         far: Vector2::new(0.48, 0.0),
+        tape: None,
     })
 }
 
@@ -55,6 +56,30 @@ fn motion() -> MotionManager {
 
 // ---------------------------------------------------------------------------------------
 // Motion management
+
+#[test]
+fn a_shortened_stride_walks_the_same_curve() {
+    // On a 1.5 /m curve the tracker's rotation per step is its stride × 1.5; turning shortens
+    // the stride, and the rotation shrinks with it: the path's curvature stays the tape's.
+    let mut m = motion();
+    m.start(MotionCommand::new(MotionAction::FollowLine, None));
+    let line = LinePoints {
+        near: Vector2::new(0.18, 0.02),
+        far: Vector2::new(0.45, 0.15),
+        tape: Some(TapeEstimate {
+            offset_m: 0.0,
+            heading_rad: 0.0,
+            curvature_per_m: 1.5,
+        }),
+    };
+    let g = m
+        .step(&perception(Some(line), false, &GaitCommand::STOP), DT)
+        .gait;
+    let full = MotionConfig::default().tracker.step_length_m;
+    assert!(g.step_length < full, "{g:?}");
+    assert!((g.rotation - 1.5 * g.step_length).abs() < 1e-12, "{g:?}");
+    assert_eq!(g.direction, 0.0);
+}
 
 #[test]
 fn line_lost_and_found_again() {
@@ -321,6 +346,7 @@ fn turn_walk_seek_and_stop_on_the_line() {
     let crossing = LinePoints {
         near: Vector2::new(0.25, -0.13),
         far: Vector2::new(0.35, 0.13),
+        tape: None,
     };
     loop {
         let line = (s >= 0.3).then_some(crossing);
@@ -383,6 +409,7 @@ fn a_seek_scans_for_a_line_beside_its_path() {
     let beside = LinePoints {
         near: Vector2::new(0.25, 0.0),
         far: Vector2::new(0.45, 0.0),
+        tape: None,
     };
     for (line_at, found) in [(Some(-60f64.to_radians()), true), (None, false)] {
         m.start(seek);
@@ -433,6 +460,7 @@ fn stopping_on_a_dead_end_stops_at_its_end() {
         Some(LinePoints {
             near: tip,
             far: tip,
+            tape: None,
         }),
         false,
         &GaitCommand::STOP,
@@ -455,6 +483,7 @@ fn strides_stay_within_the_tripods_stable_walks() {
     let beside = LinePoints {
         near: Vector2::new(0.0, 0.2),
         far: Vector2::new(0.3, 0.2),
+        tape: None,
     };
     m.step(&perception(Some(beside), false, &GaitCommand::STOP), DT);
     m.start(MotionCommand::new(MotionAction::StopOnLine, None));
@@ -471,6 +500,7 @@ fn strides_stay_within_the_tripods_stable_walks() {
     let bend = LinePoints {
         near: Vector2::new(0.2, 0.0),
         far: Vector2::new(0.4, 0.2),
+        tape: None,
     };
     let ahead = MotionConfig::default().walk_step_length_m;
     let mut g = GaitCommand::STOP;
@@ -888,6 +918,7 @@ fn the_line_in_view_at_a_node_fixes_the_heading() {
         LinePoints {
             near: body(on_x(s0)),
             far: body(on_x(s1)),
+            tape: None,
         }
     };
     let pos = Vector2::new(1.59, 5.69);

@@ -131,6 +131,19 @@ pub struct ChainEnd {
     pub direction: Direction,
 }
 
+/// A chain end on the frame's border: where a tape edge leaves the frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BorderEnd {
+    /// Where the edge meets the border, px.
+    pub on_border: Vector2<f64>,
+    /// Its chain's index.
+    pub chain: usize,
+    /// The chain end itself, px.
+    pub at: Vector2<f64>,
+    /// Unit normal of the edge there, towards its light side.
+    pub light_side: Vector2<f64>,
+}
+
 /// Results and scratch of reference generation, reused frame to frame.
 #[derive(Debug, Clone, Default)]
 pub struct Reference {
@@ -155,15 +168,22 @@ pub struct Reference {
     /// processed frame: the mean of the free ends, inside the frame, of the two edges that
     /// pair into one of its goal points — as a goal is the mean of their ends on the border.
     pub line_ends: Vec<Vector2<f64>>,
-    /// The chain ends on the border that may pair into goals: point, chain, gradient
-    /// direction of their edge.
-    pub border_ends: Vec<(Vector2<f64>, usize, Direction)>,
+    /// The chain ends on the border that may pair into goals.
+    pub border_ends: Vec<BorderEnd>,
     stack: Vec<[u32; 2]>,
     member_s: Vec<i32>,
     parent: Vec<u32>,
     slot: Vec<u32>,
     pairs: Vec<(f64, u32, u32)>,
     used: Vec<bool>,
+    /// Union–find over clusters: 8-adjacent dropped clusters in one group.
+    groups: Vec<u32>,
+    /// (group of dropped clusters, segment end) for every end that a dropped group touches.
+    end_groups: Vec<(u32, u32)>,
+    /// Per cluster: reached by the flood over dropped clusters.
+    flooded: Vec<bool>,
+    /// The flood's stack of clusters.
+    cluster_stack: Vec<u32>,
 }
 
 /// (dx, dy) of the neighbours in the order of `canny::neighbours`.
@@ -188,6 +208,29 @@ fn find(parent: &mut [u32], mut i: u32) -> u32 {
         i = grand;
     }
     i
+}
+
+/// Merge the junctions of segment ends `i` and `j` (union–find over ends, two per segment),
+/// unless that would put both ends of one segment into one junction: a segment shorter than
+/// the join distance would otherwise close its chain's end on itself.
+fn unite_ends(parent: &mut [u32], i: usize, j: usize) {
+    let (ri, rj) = (find(parent, i as u32), find(parent, j as u32));
+    if ri == rj {
+        return;
+    }
+    for s in 0..parent.len() / 2 {
+        let (a, b) = (find(parent, 2 * s as u32), find(parent, 2 * s as u32 + 1));
+        if (a == ri && b == rj) || (a == rj && b == ri) {
+            return;
+        }
+    }
+    parent[ri as usize] = rj;
+}
+
+/// Unit vector of a gradient direction: towards the light side.
+fn light(d: Direction) -> Vector2<f64> {
+    let (x, y) = step(d);
+    Vector2::new(x as f64, y as f64).normalize()
 }
 
 fn direction_gap(a: Direction, b: Direction) -> u8 {
@@ -220,6 +263,10 @@ impl Reference {
             + cap(&self.slot)
             + cap(&self.pairs)
             + cap(&self.used)
+            + cap(&self.groups)
+            + cap(&self.end_groups)
+            + cap(&self.flooded)
+            + cap(&self.cluster_stack)
     }
 
     /// Run the five steps on an edge map (`edges`, nonzero = edge), its gradient directions and
@@ -242,7 +289,7 @@ impl Reference {
             (p.min_cluster_px * scale).round() as usize,
         );
         self.segment(smooth, w, h, p, scale);
-        self.junctions(p.junction_px * scale);
+        self.junctions(p.junction_px * scale, w);
         self.chain(p.min_chain_span_px * scale);
         self.goals(w, h, p.border_px * scale, p.max_pair_px * scale);
     }
@@ -412,28 +459,64 @@ impl Reference {
 
     /// Step 3: junctions. Segment ends within `join` px of each other whose directions differ
     /// by at most 90° are merged at their mean; every other end is a junction of its own.
-    pub fn junctions(&mut self, join: f64) {
+    ///
+    /// Ends are also merged, up to `4 join` apart, when one group of 8-connected dropped
+    /// clusters touches both (within 2 px): where an edge's direction lies on the boundary
+    /// between two of the eight directions, as on a tape that curves, it breaks into a
+    /// staircase of clusters of a few pixels each, too small to keep, and the edge on either
+    /// side of it would otherwise end there (`w`: the frame's width).
+    pub fn junctions(&mut self, join: f64, w: usize) {
         let ends = 2 * self.segments.len();
         let end_at = |s: &EdgeSegment, k: usize| if k == 0 { s.a } else { s.b };
         self.parent.clear();
         self.parent.extend(0..ends as u32);
+        // Candidate merges (squared distance, end, end), nearest first.
+        self.pairs.clear();
         let join2 = join * join;
         for i in 0..ends {
             let si = &self.segments[i / 2];
             let pi = end_at(si, i % 2);
             for j in (i / 2 + 1) * 2..ends {
                 let sj = &self.segments[j / 2];
-                if direction_gap(si.direction, sj.direction) > 2 {
-                    continue;
-                }
-                if (pi - end_at(sj, j % 2)).norm_squared() <= join2 {
-                    let (ri, rj) = (
-                        find(&mut self.parent, i as u32),
-                        find(&mut self.parent, j as u32),
-                    );
-                    self.parent[ri as usize] = rj;
+                let d2 = (end_at(sj, j % 2) - pi).norm_squared();
+                if direction_gap(si.direction, sj.direction) <= 2 && d2 <= join2 {
+                    self.pairs.push((d2, i as u32, j as u32));
                 }
             }
+        }
+        self.bridged_ends(w);
+        let bridge2 = 16.0 * join2;
+        let mut run = 0;
+        while run < self.end_groups.len() {
+            let group = self.end_groups[run].0;
+            let len = self.end_groups[run..]
+                .iter()
+                .take_while(|g| g.0 == group)
+                .count();
+            for a in run..run + len {
+                for b in a + 1..run + len {
+                    let (i, j) = (self.end_groups[a].1, self.end_groups[b].1);
+                    let (si, sj) = (
+                        &self.segments[i as usize / 2],
+                        &self.segments[j as usize / 2],
+                    );
+                    let d2 =
+                        (end_at(si, i as usize % 2) - end_at(sj, j as usize % 2)).norm_squared();
+                    if i / 2 != j / 2
+                        && direction_gap(si.direction, sj.direction) <= 2
+                        && d2 <= bridge2
+                    {
+                        self.pairs.push((d2, i, j));
+                    }
+                }
+            }
+            run += len;
+        }
+        self.pairs
+            .sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then((a.1, a.2).cmp(&(b.1, b.2))));
+        for k in 0..self.pairs.len() {
+            let (_, i, j) = self.pairs[k];
+            unite_ends(&mut self.parent, i as usize, j as usize);
         }
         self.junction_of.clear();
         self.junctions.clear();
@@ -455,6 +538,71 @@ impl Reference {
         for (q, &c) in self.junctions.iter_mut().zip(&self.junction_degree) {
             *q /= c as f64;
         }
+    }
+
+    /// For [`Reference::junctions`]: group the dropped clusters that touch each other, and list
+    /// the segment ends each group comes within 2 px of, sorted by group.
+    fn bridged_ends(&mut self, w: usize) {
+        self.end_groups.clear();
+        let h = self.labels.len().checked_div(w).unwrap_or(0);
+        let dropped = |clusters: &[Cluster], l: u32| l != UNLABELLED && !clusters[l as usize].kept;
+        // The dropped clusters within 2 px of each end (cluster, end).
+        for e in 0..2 * self.segments.len() {
+            let s = &self.segments[e / 2];
+            let p = if e % 2 == 0 { s.a } else { s.b };
+            let (x0, y0) = (p.x.round() as i32, p.y.round() as i32);
+            for y in (y0 - 2).max(0)..=(y0 + 2).min(h as i32 - 1) {
+                for x in (x0 - 2).max(0)..=(x0 + 2).min(w as i32 - 1) {
+                    let l = self.labels[y as usize * w + x as usize];
+                    if dropped(&self.clusters, l) {
+                        self.end_groups.push((l, e as u32));
+                    }
+                }
+            }
+        }
+        if self.end_groups.is_empty() {
+            return;
+        }
+        // Group those clusters with the dropped clusters 8-connected to them, transitively
+        // (a flood over dropped clusters from the ones the ends touch, not over the frame).
+        self.groups.clear();
+        self.groups.extend(0..self.clusters.len() as u32);
+        self.flooded.clear();
+        self.flooded.resize(self.clusters.len(), false);
+        for k in 0..self.end_groups.len() {
+            let start = self.end_groups[k].0;
+            if self.flooded[start as usize] {
+                continue;
+            }
+            self.flooded[start as usize] = true;
+            self.cluster_stack.clear();
+            self.cluster_stack.push(start);
+            while let Some(ci) = self.cluster_stack.pop() {
+                for m in self.clusters[ci as usize].members.clone() {
+                    let j = self.members[m] as usize;
+                    let (x, y) = ((j % w) as i32, (j / w) as i32);
+                    for (ox, oy) in N8_XY {
+                        let (nx, ny) = (x + ox, y + oy);
+                        if nx < 0 || ny < 0 || nx as usize >= w || ny as usize >= h {
+                            continue;
+                        }
+                        let l = self.labels[ny as usize * w + nx as usize];
+                        if dropped(&self.clusters, l) && !self.flooded[l as usize] {
+                            self.flooded[l as usize] = true;
+                            let (a, b) = (find(&mut self.groups, l), find(&mut self.groups, start));
+                            self.groups[a as usize] = b;
+                            self.cluster_stack.push(l);
+                        }
+                    }
+                }
+            }
+        }
+        for k in 0..self.end_groups.len() {
+            let (l, e) = self.end_groups[k];
+            self.end_groups[k] = (find(&mut self.groups, l), e);
+        }
+        self.end_groups.sort_unstable();
+        self.end_groups.dedup();
     }
 
     /// Step 4: chains of segments linked through junctions; chains spanning less than
@@ -561,24 +709,42 @@ impl Reference {
             }
             for e in &self.chain_ends[c.ends.clone()] {
                 if let Some(q) = onto_border(e, wf, hf, border) {
-                    self.border_ends.push((q, ci, e.direction));
+                    // The edge's own normal, not its direction's: that is quantized to 45°.
+                    let g = light(e.direction);
+                    let n = Vector2::new(-e.outward.y, e.outward.x);
+                    let n = if n.norm() < 0.5 {
+                        g.normalize()
+                    } else if n.dot(&g) < 0.0 {
+                        -n
+                    } else {
+                        n
+                    };
+                    self.border_ends.push(BorderEnd {
+                        on_border: q,
+                        chain: ci,
+                        at: e.at,
+                        light_side: n,
+                    });
                 }
             }
         }
         self.pairs.clear();
         let max2 = max_pair * max_pair;
-        let light = |d: Direction| {
-            let (x, y) = step(d);
-            Vector2::new(x as f64, y as f64)
-        };
         for i in 0..self.border_ends.len() {
-            let (pi, _, di) = self.border_ends[i];
+            let bi = self.border_ends[i];
             for j in i + 1..self.border_ends.len() {
-                let (pj, _, dj) = self.border_ends[j];
-                let d = pj - pi;
+                let bj = self.border_ends[j];
+                let d = bj.on_border - bi.on_border;
                 // The two edges of one tape face each other with their dark sides: the other
-                // end lies against each edge's gradient. (A light gap between two tapes fails.)
-                if d.norm_squared() <= max2 && d.dot(&light(di)) < 0.0 && d.dot(&light(dj)) > 0.0 {
+                // end lies against each edge's light-side normal. (A light gap between two
+                // tapes fails.) Tested on the chain ends, not on their points on the border:
+                // where the tape leaves the frame at a shallow angle, those lie along the
+                // border, nearly square to the normals.
+                let across = bj.at - bi.at;
+                if d.norm_squared() <= max2
+                    && across.dot(&bi.light_side) < 0.0
+                    && across.dot(&bj.light_side) > 0.0
+                {
                     self.pairs.push((d.norm_squared(), i as u32, j as u32));
                 }
             }
@@ -595,8 +761,8 @@ impl Reference {
             self.used[i] = true;
             self.used[j] = true;
             self.goals
-                .push((self.border_ends[i].0 + self.border_ends[j].0) / 2.0);
-            let (ci, cj) = (self.border_ends[i].1, self.border_ends[j].1);
+                .push((self.border_ends[i].on_border + self.border_ends[j].on_border) / 2.0);
+            let (ci, cj) = (self.border_ends[i].chain, self.border_ends[j].chain);
             if ci != cj
                 && let Some(end) = self.inner_end_pair(ci, cj, wf, hf, border, max2)
             {
@@ -634,13 +800,13 @@ impl Reference {
     }
 }
 
-/// A chain end within `border` of the frame's edge, continued along its edge onto the edge
-/// (the pixel-centre rectangle `[0, wf] × [0, hf]`). `None` if it is not near the border or
-/// its edge runs away from it.
+/// A chain end within `border` of the frame's edge (or within `2 border` with its edge running
+/// into the edge as near), continued along its edge onto the edge (the pixel-centre rectangle
+/// `[0, wf] × [0, hf]`). `None` if it is not near the border or its edge runs away from it.
 fn onto_border(e: &ChainEnd, wf: f64, hf: f64, border: f64) -> Option<Vector2<f64>> {
     let p = e.at;
     let gap = p.x.min(p.y).min(wf - p.x).min(hf - p.y);
-    if gap > border {
+    if gap > 2.0 * border {
         return None;
     }
     let d = e.outward;
@@ -657,6 +823,12 @@ fn onto_border(e: &ChainEnd, wf: f64, hf: f64, border: f64) -> Option<Vector2<f6
                 t_best = t_best.min(t);
             }
         }
+    }
+    // An end within `2 border` of the border counts if its edge runs into the border within
+    // that distance: where the tape leaves the frame diagonally near a corner, the edge's last
+    // few pixels make clusters too small to keep.
+    if gap > border && t_best > 2.0 * border {
+        return None;
     }
     // Continue the edge if the border is close along it; an edge running along the border
     // (far along its own direction) stays where it ends, clamped onto the frame.
