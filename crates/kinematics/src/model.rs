@@ -151,6 +151,9 @@ pub enum IkError {
 
 /// Wrap an angle to (−π, π].
 fn wrap(a: f64) -> f64 {
+    if a > -PI && a <= PI {
+        return a;
+    }
     let w = a.rem_euclid(2.0 * PI);
     if w > PI { w - 2.0 * PI } else { w }
 }
@@ -295,7 +298,7 @@ impl LegModel {
             });
         }
         let rho_abs = (r2 - e * e).max(0.0).sqrt();
-        let azimuth = target.y.atan2(target.x);
+        let (x, y) = (target.x, target.y);
         let l2 = tibia.a;
         let l3 = self.foot_offset;
         let (dmin, dmax) = ((l2 - l3).abs(), l2 + l3);
@@ -305,7 +308,9 @@ impl LegModel {
         // seed's legs at most one is, except on the limits themselves.
         let mut first_err = None;
         for rho in [rho_abs, -rho_abs] {
-            let th1 = azimuth - e.atan2(rho);
+            // θ1 = atan2(y, x) − atan2(e, ρ), as one atan2 of the difference angle's sine and
+            // cosine (both scaled by r²).
+            let th1 = (y * rho - x * e).atan2(x * rho + y * e);
             // Planar problem in the coxa frame: femur joint at (a_femur, d_coxa).
             let u = rho - femur.a;
             let w = target.z - coxa.d;
@@ -326,9 +331,13 @@ impl LegModel {
                 continue;
             }
             let acos = c.acos();
-            for th3_dh in [acos, -acos] {
-                let kappa = -th3_dh; // tibia direction relative to the femur in the plane
-                let th2_dh = w.atan2(u) - (l3 * kappa.sin()).atan2(l2 + l3 * kappa.cos());
+            // sin(acos c) without the round trip through the angle.
+            let sin = (1.0 - c * c).max(0.0).sqrt();
+            for (th3_dh, sin_kappa) in [(acos, -sin), (-acos, sin)] {
+                // κ = −θ3 is the tibia's direction relative to the femur in the plane, cos κ = c;
+                // θ2 = atan2(w, u) − atan2(l3 sin κ, l2 + l3 cos κ), as one atan2.
+                let (a, b) = (l3 * sin_kappa, l2 + l3 * c);
+                let th2_dh = (w * b - u * a).atan2(u * b + w * a);
                 let q = [
                     wrap(th1 - coxa.theta_offset),
                     wrap(th2_dh - femur.theta_offset),

@@ -558,9 +558,13 @@ impl Localization {
     /// its branch: within the repeat window it is nearer the point the camera looks at than
     /// the `expected` one, even when that is within the match radius (crossroads 0.8 m apart,
     /// as 6 and 7).
+    /// Where the camera looks on the floor: the look-ahead point in front of the estimate.
+    fn ahead(&self) -> Vector2<f64> {
+        self.position + Vector2::new(self.heading.cos(), self.heading.sin()) * self.look_ahead_m
+    }
+
     fn sees_last_crossroad(&self, expected: Option<usize>) -> bool {
-        let ahead = self.position
-            + Vector2::new(self.heading.cos(), self.heading.sin()) * self.look_ahead_m;
+        let ahead = self.ahead();
         let dist = |n: usize| {
             self.course
                 .nodes
@@ -588,8 +592,7 @@ impl Localization {
             return None;
         }
         self.armed = false;
-        let ahead = self.position
-            + Vector2::new(self.heading.cos(), self.heading.sin()) * self.look_ahead_m;
+        let ahead = self.ahead();
         if self.sees_last_crossroad(expected) {
             return None;
         }
@@ -910,7 +913,7 @@ impl Mission {
                 || self
                     .localization
                     .sees_last_crossroad(expected.map(|t| t.to)));
-        let out = if self.seeing_last_crossroad {
+        let mut out = if self.seeing_last_crossroad {
             self.motion.step(
                 &Perception {
                     crossroad: false,
@@ -921,7 +924,6 @@ impl Mission {
         } else {
             self.motion.step(p, dt)
         };
-        let mut out = out;
         let sighting = self.localization.step(
             p,
             dt,
