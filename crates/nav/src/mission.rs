@@ -27,7 +27,7 @@ use crate::motion::{
     Debounce, MotionAction, MotionCommand, MotionConfig, MotionFailure, MotionManager, MotionStatus,
 };
 pub use crate::motion::{LinePoints, Perception};
-use crate::transfer::{Action, CROSSROAD_APPROACH_M, QueuedCommand, StopCriterion};
+use crate::transfer::{Action, CROSSROAD_APPROACH_M, EdgeEnd, QueuedCommand, StopCriterion};
 
 /// A mission goal (§14.3.1): reach a node, or travel an edge.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -229,6 +229,8 @@ pub enum TransferCommand {
 pub struct TransferManager {
     course: Arc<Course>,
     traversal: Option<Traversal>,
+    /// The traversal whose queue ended where this one begins.
+    arrived_by: Option<Traversal>,
     queue: Vec<QueuedCommand>,
     index: usize,
     done: bool,
@@ -239,15 +241,25 @@ impl TransferManager {
         Self {
             course,
             traversal: None,
+            arrived_by: None,
             queue: Vec::new(),
             index: 0,
             done: false,
         }
     }
 
+    /// The edge's queue is done and its end node reached: like [`TransferManager::reset`], but
+    /// the next edge knows how the robot arrived.
+    pub fn arrived(&mut self) {
+        let by = self.traversal;
+        self.reset();
+        self.arrived_by = by;
+    }
+
     /// Forget the edge being travelled: the next step loads its queue anew.
     pub fn reset(&mut self) {
         self.traversal = None;
+        self.arrived_by = None;
         self.queue.clear();
         self.index = 0;
         self.done = false;
@@ -263,11 +275,37 @@ impl TransferManager {
         &self.queue
     }
 
+    /// Whether leaving node `node` by edge `edge` continues the tape the robot arrived by.
+    fn continues_tape(&self, edge: usize, node: usize) -> bool {
+        let c = &self.course;
+        let taped = |e: usize| c.edges.get(e).is_some_and(|e| e.tape.is_some());
+        self.arrived_by.is_some_and(|a| {
+            a.to == node
+                && c.edge_end(node) == EdgeEnd::PassThrough
+                && taped(a.edge)
+                && taped(edge)
+                && match (
+                    c.arrival_heading(a.edge, node),
+                    c.departure_heading(edge, node),
+                ) {
+                    (Some(a), Some(d)) => wrap_angle(d - a).abs() < 0.5,
+                    _ => false,
+                }
+        })
+    }
+
     fn resolve(&self, q: &QueuedCommand, heading: f64) -> MotionCommand {
         let from = self.traversal.map_or(0, |t| t.from);
         let action = match q.action {
             Action::FollowLine => MotionAction::FollowLine,
             Action::Turn { angle_rad } => MotionAction::Turn { angle_rad },
+            // Arriving along a tape that the edge continues through a node where only the two
+            // meet, the robot is already on its line and facing along it: no turn. (There the
+            // node is reached by distance, and a heading estimate that lags along the tape
+            // would turn the robot off it in the bend after the node.)
+            Action::TurnToEdge { edge } if self.continues_tape(edge, from) => {
+                MotionAction::Turn { angle_rad: 0.0 }
+            }
             Action::TurnToEdge { edge } => MotionAction::Turn {
                 angle_rad: self
                     .course
@@ -295,6 +333,9 @@ impl TransferManager {
             return TransferCommand::Idle;
         };
         if self.traversal != Some(t) {
+            if self.traversal.is_some() {
+                self.arrived_by = self.traversal.filter(|_| self.done);
+            }
             self.traversal = Some(t);
             self.queue = self.course.queue(t);
             self.index = 0;
@@ -1065,7 +1106,7 @@ impl Mission {
                         let heading = self.arrival_heading(t, p.line);
                         self.localization.arrive(t.to, heading);
                     }
-                    self.transfer.reset();
+                    self.transfer.arrived();
                     edge_done = true;
                     out.status = MotionStatus::Idle;
                 }

@@ -607,6 +607,47 @@ fn the_seeds_4_to_13_queue() {
 }
 
 #[test]
+fn arriving_along_a_tape_that_runs_on_through_the_node_needs_no_turn() {
+    // Node 3 of the seed course: C (from 1) and D meet there in line.
+    let c = Arc::new(Course::seed());
+    let n3 = c.node_index(3).unwrap();
+    let ce = c.edge_index("C").unwrap();
+    let on = (0..c.edges.len())
+        .find(|&e| e != ce && c.edges[e].tape.is_some() && c.departure_heading(e, n3).is_some())
+        .expect("the other tape at node 3");
+    let other = if c.edges[on].from == n3 {
+        c.edges[on].to
+    } else {
+        c.edges[on].from
+    };
+    let onward = Traversal {
+        edge: on,
+        from: n3,
+        to: other,
+    };
+    // The heading estimate lags 0.4 rad behind the tape.
+    let heading = c.departure_heading(on, n3).unwrap() + 0.4;
+    let mut tm = TransferManager::new(c.clone());
+    queue_of(&mut tm, traversal(&c, "C", 1, 3), PI);
+    tm.arrived();
+    let q = queue_of(&mut tm, onward, heading);
+    assert_eq!(q[0].action, MotionAction::Turn { angle_rad: 0.0 });
+    // Not having arrived along C (a re-plan, the mission's start), the turn is the estimate's.
+    tm.reset();
+    let q = queue_of(&mut tm, onward, heading);
+    assert!(
+        matches!(q[0].action, MotionAction::Turn { angle_rad } if (angle_rad + 0.4).abs() < 1e-9)
+    );
+    // Turning back along the tape it came by is a turn, arrived or not.
+    let mut tm = TransferManager::new(c.clone());
+    queue_of(&mut tm, traversal(&c, "C", 1, 3), PI);
+    tm.arrived();
+    let back = c.arrival_heading(ce, n3).unwrap();
+    let q = queue_of(&mut tm, traversal(&c, "C", 3, 1), back);
+    assert!(matches!(q[0].action, MotionAction::Turn { angle_rad } if angle_rad.abs() > 3.0));
+}
+
+#[test]
 fn default_queues_follow_the_line_to_what_the_end_node_shows() {
     let c = Arc::new(Course::seed());
     let mut tm = TransferManager::new(c.clone());
