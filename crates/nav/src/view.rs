@@ -271,6 +271,11 @@ mod tests {
         assert!(v.points().is_empty());
     }
 
+    /// The tape estimate of the view's perception (the view sees a line).
+    fn tape_of(v: &LineView) -> Option<TapeEstimate> {
+        v.perception(Vector2::zeros(), 0.0).line.unwrap().tape
+    }
+
     /// Walk `steps` of 1 cm along a straight tape 2 cm to the left, seeing its near point
     /// where it enters the view (0.11 m ahead) and its far point, in the frame after each step.
     fn walk_beside_a_tape(v: &mut LineView, steps: usize) {
@@ -285,13 +290,7 @@ mod tests {
         let mut v = LineView::new();
         walk_beside_a_tape(&mut v, 3);
         // Too short a trail yet: the seed's goal points alone.
-        assert!(
-            v.perception(Vector2::zeros(), 0.0)
-                .line
-                .unwrap()
-                .tape
-                .is_none()
-        );
+        assert!(tape_of(&v).is_none());
         walk_beside_a_tape(&mut v, 27);
         // Near points only, carried back with the body, up to 0.15 m behind it.
         let trail = v.trail();
@@ -305,22 +304,12 @@ mod tests {
             "{:?}",
             trail[0]
         );
-        let tape = v
-            .perception(Vector2::zeros(), 0.0)
-            .line
-            .unwrap()
-            .tape
-            .unwrap();
+        let tape = tape_of(&v).unwrap();
         assert!((tape.offset_m - 0.02).abs() < 1e-9, "{tape:?}");
         assert!(tape.heading_rad.abs() < 1e-9 && tape.curvature_per_m.abs() < 1e-6);
         // Turning in place by 0.1 rad left: the tape now runs 0.1 rad to the right.
         v.moved(Vector2::zeros(), 0.1);
-        let tape = v
-            .perception(Vector2::zeros(), 0.0)
-            .line
-            .unwrap()
-            .tape
-            .unwrap();
+        let tape = tape_of(&v).unwrap();
         assert!((tape.heading_rad + 0.1).abs() < 1e-9, "{tape:?}");
     }
 
@@ -349,13 +338,7 @@ mod tests {
         walk_beside_a_tape(&mut v, 10);
         v.update([Vector2::new(0.11, 0.02), Vector2::new(0.3, 0.13)], true);
         assert!(v.trail().is_empty());
-        assert!(
-            v.perception(Vector2::zeros(), 0.0)
-                .line
-                .unwrap()
-                .tape
-                .is_none()
-        );
+        assert!(tape_of(&v).is_none());
     }
 
     #[test]
