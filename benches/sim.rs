@@ -98,8 +98,12 @@ fn rapier(params: RapierParams) -> Box<dyn Dynamics> {
 fn main() {
     // `cargo test --benches` runs this in test mode: a smoke run only.
     let quick = std::env::args().any(|a| a == "--test");
+    // Like criterion: a bare argument keeps only the groups whose name contains it
+    // (`cargo bench --bench sim -- thesis`).
+    let filter: Option<String> = std::env::args().skip(1).find(|a| !a.starts_with("--"));
+    let wanted = |group: &str| filter.as_deref().is_none_or(|f| group.contains(f));
     let seconds = if quick { 0.1 } else { 10.0 };
-    for dt in [0.0005, 0.002] {
+    for dt in [0.0005, 0.002].into_iter().filter(|_| wanted("thesis")) {
         let rtf = real_time_factor(&|| thesis(dt), seconds, 5);
         println!(
             "thesis model, tripod walk, dt = {:.1} ms: real-time factor {rtf:.0}× ({:.2} µs per step)",
@@ -128,11 +132,14 @@ fn main() {
                 ..RapierParams::default()
             },
         ),
-    ] {
+    ]
+    .into_iter()
+    .filter(|_| wanted("rapier"))
+    {
         let rtf = real_time_factor(&|| rapier(params), rapier_seconds, 2);
         println!("rapier model, tripod walk, {name}: real-time factor {rtf:.1}×");
     }
-    for dt in [0.0005, 0.002] {
+    for dt in [0.0005, 0.002].into_iter().filter(|_| wanted("camera")) {
         let rtf = real_time_factor_with_camera(dt, seconds);
         println!(
             "thesis model + camera at 15 Hz, dt = {:.1} ms: real-time factor {rtf:.0}×",

@@ -41,4 +41,4 @@ pub use model::{
     BodyPose, IkError, LegFrames, LegModel, Link, MassProperties, Robot, Transform, dh_transform,
 };
 pub use nalgebra;
-pub use zmp::{MassPoint, SupportPolygon, zmp};
+pub use zmp::{MassPoint, SupportPolygon, ZmpSums, zmp};

@@ -17,19 +17,43 @@ pub struct MassPoint {
 /// `None` when the bodies' total vertical load `Σ mᵢ (z̈ᵢ + g)` is not positive (free fall or
 /// being pulled up): there is then no point of the floor with zero moment.
 pub fn zmp(bodies: &[MassPoint], gravity: f64, floor_z: f64) -> Option<Vector2<f64>> {
-    let (mut nx, mut ny, mut den) = (0.0, 0.0, 0.0);
+    let mut sums = ZmpSums::default();
     for b in bodies {
+        sums.add(b, gravity, floor_z);
+    }
+    sums.point(gravity)
+}
+
+/// The sums [`zmp`] is the ratio of, for accumulating bodies in any grouping (a simulator
+/// adds its links in vector lanes): the moments `Σ mᵢ (xᵢ (z̈ᵢ + g) − (zᵢ − z_floor) ẍᵢ)`
+/// (and y), the vertical load `Σ mᵢ (z̈ᵢ + g)` and the total mass.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ZmpSums {
+    pub moment_x: f64,
+    pub moment_y: f64,
+    pub load: f64,
+    pub mass: f64,
+}
+
+impl ZmpSums {
+    /// Add one body.
+    pub fn add(&mut self, b: &MassPoint, gravity: f64, floor_z: f64) {
         let load = b.mass * (b.accel.z + gravity);
         let h = b.position.z - floor_z;
-        nx += b.position.x * load - b.mass * h * b.accel.x;
-        ny += b.position.y * load - b.mass * h * b.accel.y;
-        den += load;
+        self.moment_x += b.position.x * load - b.mass * h * b.accel.x;
+        self.moment_y += b.position.y * load - b.mass * h * b.accel.y;
+        self.load += load;
+        self.mass += b.mass;
     }
-    let total: f64 = bodies.iter().map(|b| b.mass).sum();
-    if den.is_nan() || den <= 1e-9 * total.max(1e-12) * gravity.abs().max(1.0) {
-        return None;
+
+    /// The ZMP, `None` without a positive vertical load.
+    pub fn point(&self, gravity: f64) -> Option<Vector2<f64>> {
+        let den = self.load;
+        if den.is_nan() || den <= 1e-9 * self.mass.max(1e-12) * gravity.abs().max(1.0) {
+            return None;
+        }
+        Some(Vector2::new(self.moment_x / den, self.moment_y / den))
     }
-    Some(Vector2::new(nx / den, ny / den))
 }
 
 /// Convex hull of up to six foot contacts, counter-clockwise, without allocation.

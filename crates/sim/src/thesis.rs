@@ -36,7 +36,7 @@ use nalgebra::{Matrix3, Matrix6, UnitQuaternion, Vector2, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
 use hexapod_kinematics::{
-    BodyPose, FrameMotion, IkError, JointAngles, LegId, MassPoint, Robot, SupportPolygon, zmp,
+    BodyPose, FrameMotion, IkError, JointAngles, LegId, MassPoint, Robot, SupportPolygon, ZmpSums,
 };
 
 use crate::contact::{ContactParams, ContactPhase, FootContact};
@@ -468,9 +468,6 @@ impl ThesisModel {
         };
 
         let mut wrench = Vector6::zeros();
-        let mut link_com = [Vector3::zeros(); 18];
-        let mut link_acc = [Vector3::zeros(); 18];
-        let mut link_mass = [0.0; 18];
         let mut foot_positions = [Vector3::zeros(); 6];
         let mut foot_forces = [Vector3::zeros(); 6];
         let mut in_contact = [false; 6];
@@ -543,11 +540,6 @@ impl ThesisModel {
         wrench.fixed_rows_mut::<3>(3).copy_from(&d.torque.sum());
         for i in 0..6 {
             self.torques[i] = [d.torques[0].0[i], d.torques[1].0[i], d.torques[2].0[i]];
-            for k in 0..3 {
-                link_com[3 * i + k] = kin.com[k].get(i);
-                link_acc[3 * i + k] = d.com_accel[k].get(i);
-                link_mass[3 * i + k] = self.legs.mass(k).0[i];
-            }
         }
 
         // The legs' inertia enters with their reaction at the old acceleration.
@@ -597,27 +589,41 @@ impl ThesisModel {
         let grav_w = Vector3::new(0.0, 0.0, -g);
         let d_lin = delta.fixed_rows::<3>(0).into_owned();
         let d_ang = delta.fixed_rows::<3>(3).into_owned();
-        let mut bodies = [MassPoint {
-            mass: 0.0,
-            position: Vector3::zeros(),
-            accel: Vector3::zeros(),
-        }; 19];
+        // The ZMP of the body and the 18 links, each at its world position with its world
+        // acceleration; the links' accelerations were found at the old body acceleration and
+        // are corrected by the change, `δa + δω̇ × c`.
         let a_p = new_accel.fixed_rows::<3>(0).into_owned();
         let w_dot = new_accel.fixed_rows::<3>(3).into_owned();
-        bodies[0] = MassPoint {
-            mass: body.mass,
-            position: position0 + rot * c,
-            accel: rot * (a_p + w_dot.cross(&c) + omega.cross(&omega.cross(&c))) + grav_w,
-        };
-        for k in 0..18 {
-            let acc_b = link_acc[k] + d_lin + d_ang.cross(&link_com[k]);
-            bodies[k + 1] = MassPoint {
-                mass: link_mass[k],
-                position: position0 + rot * link_com[k],
-                accel: rot * acc_b + grav_w,
-            };
+        let floor = self.params.floor_z_m;
+        let mut sums = ZmpSums::default();
+        sums.add(
+            &MassPoint {
+                mass: body.mass,
+                position: position0 + rot * c,
+                accel: rot * (a_p + w_dot.cross(&c) + omega.cross(&omega.cross(&c))) + grav_w,
+            },
+            g,
+            floor,
+        );
+        let (mut moment_x, mut moment_y, mut load) = Default::default();
+        for k in 0..3 {
+            let com = &self.kinematics.com[k];
+            let m = *self.legs.mass(k);
+            let position = Vec3s::splat(&position0) + com.rotated(&rot);
+            let acc_b =
+                self.wrench.com_accel[k] + Vec3s::splat(&d_lin) + Vec3s::splat(&d_ang).cross(com);
+            let accel = acc_b.rotated(&rot) + Vec3s::splat(&grav_w);
+            let l = m * (accel.z + Lanes::splat(g));
+            let h = position.z - Lanes::splat(floor);
+            moment_x = moment_x + position.x * l - m * h * accel.x;
+            moment_y = moment_y + position.y * l - m * h * accel.y;
+            load = load + l;
+            sums.mass += m.sum();
         }
-        let zmp_point = zmp(&bodies, g, self.params.floor_z_m);
+        sums.moment_x += Lanes::sum(&moment_x);
+        sums.moment_y += Lanes::sum(&moment_y);
+        sums.load += Lanes::sum(&load);
+        let zmp_point = sums.point(g);
         let mut contacts = [Vector2::zeros(); 6];
         let mut n = 0;
         for i in 0..6 {

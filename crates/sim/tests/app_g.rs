@@ -457,3 +457,41 @@ fn same_inputs_give_the_same_bits() {
     );
     assert_eq!(a, b);
 }
+
+/// The reported ZMP against the centre of pressure of the contact forces, `Σ pᵢ Fzᵢ / Σ Fzᵢ`:
+/// for a robot on flat ground the two are the same point (the floor's moment about it is zero),
+/// up to the links' rotational inertia, which the seed's ZMP leaves out, and the feet's
+/// sinkage. Standing: within 0.2 mm; walking the scripted tripod: within a few millimetres RMS.
+#[test]
+fn the_zmp_is_the_centre_of_pressure() {
+    let robot = Robot::seed();
+    let script = TripodScript::default();
+    for (dt, walking_rms) in [(0.0005, 0.003), (0.002, 0.008)] {
+        // Turned, so that body and world axes differ.
+        let q0 = robot.standing_angles().unwrap();
+        let pose = BodyPose::new(Vector3::new(0.0, 0.0, robot.standing_height), 2.0, 0.0, 0.0);
+        let mut sim = ThesisModel::new(robot.clone(), params(dt), pose, q0).unwrap();
+        let offset = |s: &hexapod_sim::SimState| {
+            let (mut moment, mut load) = (Vector3::zeros(), 0.0);
+            for i in 0..6 {
+                if s.in_contact[i] {
+                    moment += s.foot_positions[i] * s.foot_forces[i].z;
+                    load += s.foot_forces[i].z;
+                }
+            }
+            (moment.xy() / load - s.zmp.unwrap()).norm()
+        };
+        let standing = offset(sim.run(&q0, 1.0).unwrap());
+        assert!(standing < 2e-4, "dt {dt}: standing, {standing} m");
+        let (mut sum, mut n) = (0.0, 0);
+        for k in 0..(4.0 / dt) as usize {
+            let s = sim
+                .step(&script.joints(&robot, k as f64 * dt).unwrap())
+                .unwrap();
+            sum += offset(s).powi(2);
+            n += 1;
+        }
+        let rms = (sum / n as f64).sqrt();
+        assert!(rms < walking_rms, "dt {dt}: walking, {rms} m RMS");
+    }
+}
