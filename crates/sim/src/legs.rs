@@ -258,16 +258,27 @@ impl LegsKinematics {
                 leg_mass = leg_mass + m;
                 leg_moment += c * m;
                 // I_c + m (cᵀc 1 − c cᵀ), column by column.
-                let cols = [c.x, c.y, c.z];
                 let link = self.inertia[k].chunk::<W>(s);
-                for j in 0..3 {
-                    let mut unit = Vec3s::<W>::default();
-                    match j {
-                        0 => unit.x = c2,
-                        1 => unit.y = c2,
-                        _ => unit.z = c2,
-                    }
-                    leg_inertia.0[j] += link.0[j] + (unit - c * cols[j]) * m;
+                let zero = Lanes::<W>::default();
+                let units = [
+                    Vec3s {
+                        x: c2,
+                        y: zero,
+                        z: zero,
+                    },
+                    Vec3s {
+                        x: zero,
+                        y: c2,
+                        z: zero,
+                    },
+                    Vec3s {
+                        x: zero,
+                        y: zero,
+                        z: c2,
+                    },
+                ];
+                for (j, (unit, cj)) in units.into_iter().zip([c.x, c.y, c.z]).enumerate() {
+                    leg_inertia.0[j] += link.0[j] + (unit - c * cj) * m;
                 }
             }
             mass.set_chunk(s, &leg_mass);
