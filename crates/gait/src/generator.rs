@@ -23,7 +23,7 @@ use serde::{Deserialize, Serialize};
 use crate::constraints::{ConstraintError, Constraints, LegGeometry, Limits, Solver, extremes};
 use crate::pattern::{Pattern, PatternError};
 use crate::posture::{BodyOffset, PostureConfig, PostureReport, Stance, scale_to_feasible, solve};
-use crate::trajectory::{ProfileError, SwingProfile, hermite};
+use crate::trajectory::{ProfileError, SwingCurve, SwingProfile, hermite};
 
 /// The built-in gait settings (`config/gait.toml`).
 pub const DEFAULT_GAIT_TOML: &str = include_str!("../../../config/gait.toml");
@@ -251,7 +251,7 @@ pub struct Generator {
     geometry: LegGeometry,
     pattern: Pattern,
     period: f64,
-    swing: SwingProfile,
+    swing: SwingCurve,
     max_foot_speed: f64,
     max_joint_speed: f64,
     max_step_change: f64,
@@ -294,7 +294,7 @@ impl Generator {
             geometry,
             pattern,
             period: cfg.period_s,
-            swing: cfg.swing.clone(),
+            swing: SwingCurve::new(cfg.swing.clone()),
             max_foot_speed: cfg.max_foot_speed_m_s,
             max_joint_speed: cfg.max_joint_speed_rad_s,
             max_step_change: cfg.max_step_change_m_per_s,
@@ -345,7 +345,7 @@ impl Generator {
     /// Replace the swing profile (the trajectory optimizer's knob).
     pub fn set_swing(&mut self, swing: SwingProfile) -> Result<(), ProfileError> {
         swing.validate()?;
-        self.swing = swing;
+        self.swing = SwingCurve::new(swing);
         Ok(())
     }
 

@@ -56,41 +56,79 @@ impl SwingProfile {
 
     /// Height above the ground at swing phase `s` ∈ [0, 1].
     pub fn height(&self, s: f64) -> f64 {
+        self.height_with(s, |k| self.tangent(k))
+    }
+
+    /// Knot k's value: k = 0…n+1 at s = k h, with y₀ = y_{n+1} = 0.
+    fn knot(&self, k: usize) -> f64 {
+        if k == 0 || k > self.heights.len() {
+            0.0
+        } else {
+            self.heights[k - 1]
+        }
+    }
+
+    /// Knot k's Hermite tangent (slope × knot spacing h). Fritsch–Carlson: zero at the ends
+    /// (zero vertical velocity on the ground) and at local extrema, else the harmonic mean of
+    /// the neighbouring secants.
+    fn tangent(&self, k: usize) -> f64 {
+        let n = self.heights.len();
+        let h = 1.0 / (n + 1) as f64;
+        if k == 0 || k == n + 1 {
+            return 0.0 * h;
+        }
+        let y = |k| self.knot(k);
+        let (d0, d1) = ((y(k) - y(k - 1)) / h, (y(k + 1) - y(k)) / h);
+        let slope = if d0 * d1 <= 0.0 {
+            0.0
+        } else {
+            2.0 / (1.0 / d0 + 1.0 / d1)
+        };
+        slope * h
+    }
+
+    /// The monotone cubic through the knots at `s`, with knot k's tangent `tangent(k)`.
+    fn height_with(&self, s: f64, tangent: impl Fn(usize) -> f64) -> f64 {
         let n = self.heights.len();
         if n == 0 {
             return 0.0;
         }
         let s = s.clamp(0.0, 1.0);
         let h = 1.0 / (n + 1) as f64;
-        // Knot k at s = k h, k = 0…n+1, with y₀ = y_{n+1} = 0.
-        let y = |k: usize| {
-            if k == 0 || k == n + 1 {
-                0.0
-            } else {
-                self.heights[k - 1]
-            }
-        };
         let k = ((s / h).floor() as usize).min(n);
         let t = (s - k as f64 * h) / h;
-        let slope = |k: usize| -> f64 {
-            // Fritsch–Carlson: zero at the ends (zero vertical velocity on the ground) and at
-            // local extrema, else the harmonic mean of the neighbouring secants.
-            if k == 0 || k == n + 1 {
-                return 0.0;
-            }
-            let (d0, d1) = ((y(k) - y(k - 1)) / h, (y(k + 1) - y(k)) / h);
-            if d0 * d1 <= 0.0 {
-                0.0
-            } else {
-                2.0 / (1.0 / d0 + 1.0 / d1)
-            }
-        };
-        let (y0, y1, m0, m1) = (y(k), y(k + 1), slope(k) * h, slope(k + 1) * h);
+        let (y0, y1, m0, m1) = (self.knot(k), self.knot(k + 1), tangent(k), tangent(k + 1));
         let (t2, t3) = (t * t, t * t * t);
         (2.0 * t3 - 3.0 * t2 + 1.0) * y0
             + (t3 - 2.0 * t2 + t) * m0
             + (-2.0 * t3 + 3.0 * t2) * y1
             + (t3 - t2) * m1
+    }
+}
+
+/// A swing profile with its knots' tangents worked out once, for the generator to evaluate
+/// every tick: the same heights as [`SwingProfile::height`], bit for bit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SwingCurve {
+    profile: SwingProfile,
+    tangents: Vec<f64>,
+}
+
+impl SwingCurve {
+    pub fn new(profile: SwingProfile) -> Self {
+        let tangents = (0..profile.heights.len() + 2)
+            .map(|k| profile.tangent(k))
+            .collect();
+        Self { profile, tangents }
+    }
+
+    pub fn profile(&self) -> &SwingProfile {
+        &self.profile
+    }
+
+    /// Height above the ground at swing phase `s` ∈ [0, 1].
+    pub fn height(&self, s: f64) -> f64 {
+        self.profile.height_with(s, |k| self.tangents[k])
     }
 }
 
@@ -115,4 +153,25 @@ pub fn hermite(
         + ma * (s3 - 2.0 * s2 + s)
         + b * (-2.0 * s3 + 3.0 * s2)
         + mb * (s3 - s2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The curve's cached tangents give the profile's heights bit for bit.
+        #[test]
+        fn the_curve_is_the_profile(
+            heights in prop::collection::vec(0.0f64..0.05, 1..8),
+            s in prop::collection::vec(-0.1f64..1.1, 16),
+        ) {
+            let profile = SwingProfile { heights };
+            let curve = SwingCurve::new(profile.clone());
+            for s in s {
+                prop_assert_eq!(curve.height(s).to_bits(), profile.height(s).to_bits());
+            }
+        }
+    }
 }
