@@ -346,10 +346,10 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
             distance += (xy - last_xy).norm();
             last_xy = xy;
         }
-        if let Some(m) = s.stability_margin {
+        if let Some(m) = s.stability_margin() {
             zmp_min = zmp_min.min(m);
         }
-        if s.stability_margin.is_none_or(|m| m < 0.0) {
+        if s.stability_margin().is_none_or(|m| m < 0.0) {
             negative_s += period;
             negative_longest = negative_longest.max(negative_s);
         } else {
@@ -380,7 +380,7 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
                 time_s: s.time_s,
                 position: [s.pose.position.x, s.pose.position.y, s.pose.position.z],
                 rpy: [s.pose.roll, s.pose.pitch, s.pose.yaw],
-                zmp_margin_m: s.stability_margin,
+                zmp_margin_m: s.stability_margin(),
                 in_contact: s.in_contact,
                 tape_distance_m: if tape_d.is_finite() { tape_d } else { -1.0 },
                 joints: s.joint_angles,

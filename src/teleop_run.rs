@@ -395,7 +395,7 @@ pub fn simulate(o: TeleopSimOptions) -> Result<TeleopSummary> {
         if !s.pose.position.iter().all(|v| v.is_finite()) {
             anyhow::bail!("the simulation diverged at t = {:.3} s", s.time_s);
         }
-        if let Some(m) = s.stability_margin {
+        if let Some(m) = s.stability_margin() {
             zmp_min = zmp_min.min(m);
         }
         farthest = farthest.max((s.pose.position.xy() - start.pose.position.xy()).norm());
@@ -404,7 +404,7 @@ pub fn simulate(o: TeleopSimOptions) -> Result<TeleopSummary> {
                 time_s: s.time_s,
                 position: [s.pose.position.x, s.pose.position.y, s.pose.position.z],
                 rpy: [s.pose.roll, s.pose.pitch, s.pose.yaw],
-                zmp_margin_m: s.stability_margin,
+                zmp_margin_m: s.stability_margin(),
                 in_contact: s.in_contact,
                 tape_distance_m: -1.0,
                 joints: s.joint_angles,
@@ -433,7 +433,7 @@ pub fn simulate(o: TeleopSimOptions) -> Result<TeleopSummary> {
                 p.y,
                 p.z,
                 s.pose.yaw,
-                s.stability_margin
+                s.stability_margin()
                     .map_or("-".into(), |m| format!("{m:.3} m"))
             )];
             if let Some(n) = &driver.notice {

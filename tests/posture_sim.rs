@@ -26,7 +26,7 @@ fn lift(model: &mut dyn Dynamics, leg: LegId, up_s: f64) -> (f64, f64, f64) {
         }
         let q = g.step(&GaitCommand::STOP, DT).unwrap().joints;
         let s = model.run_for(&q, DT).unwrap();
-        margin = margin.min(s.stability_margin.unwrap_or(f64::NEG_INFINITY));
+        margin = margin.min(s.stability_margin().unwrap_or(f64::NEG_INFINITY));
         if !s.in_contact[leg.index()] {
             airborne += DT;
         }

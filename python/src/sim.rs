@@ -121,7 +121,7 @@ fn simulate<'py>(
                 }
                 contact[(k, l)] = s.in_contact[l];
             }
-            if let Some(m) = s.stability_margin {
+            if let Some(m) = s.stability_margin() {
                 margin[k] = m;
             }
         }

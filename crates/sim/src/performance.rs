@@ -170,7 +170,7 @@ pub fn measure_walk<M: Dynamics + ?Sized>(
         for _ in 0..steps {
             let floor = model.floor_z_m();
             let s = model.step(&g.joints)?;
-            let margin = s.stability_margin.unwrap_or(f64::NEG_INFINITY);
+            let margin = s.stability_margin().unwrap_or(f64::NEG_INFINITY);
             margin_min = margin_min.min(margin);
             if margin <= 0.0 {
                 t.stability += UNSTABLE_PENALTY * dt;

@@ -37,9 +37,7 @@ use rapier3d::prelude::{
 };
 use serde::{Deserialize, Serialize};
 
-use hexapod_kinematics::{
-    BodyPose, FrameMotion, JointAngles, LegId, LegMotion, Robot, SupportPolygon, Transform,
-};
+use hexapod_kinematics::{BodyPose, FrameMotion, JointAngles, LegId, LegMotion, Robot, Transform};
 use hexapod_nav::TerrainConfig;
 
 use crate::servo::{ServoParams, ServoState};
@@ -618,20 +616,14 @@ impl RapierModel {
         // forces (on a flat floor the two are the same point; the reaction is measured, where
         // the ZMP from the bodies' accelerations would need the solver's jittery velocities
         // differenced).
-        let mut contacts = [Vector2::zeros(); 6];
-        let mut n = 0;
         let (mut fz, mut moment) = (0.0, Vector2::zeros());
         for i in 0..6 {
             if in_contact[i] && foot_forces[i].z > 0.0 {
-                contacts[n] = foot_positions[i].xy();
                 fz += foot_forces[i].z;
                 moment += foot_positions[i].xy() * foot_forces[i].z;
-                n += 1;
             }
         }
         let zmp_point = (fz > 1e-6).then(|| moment / fz);
-        let support = SupportPolygon::from_points(&contacts[..n]);
-        let margin = zmp_point.and_then(|z| support.stability_margin(&z));
 
         let step = self.state.step + 1;
         let (roll, pitch, yaw) = orientation.euler_angles();
@@ -652,7 +644,6 @@ impl RapierModel {
             foot_forces,
             in_contact,
             zmp: zmp_point,
-            stability_margin: margin,
         };
         self.check_divergence()?;
         Ok(&self.state)

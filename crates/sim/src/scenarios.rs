@@ -232,7 +232,7 @@ pub fn walk_open_loop(
             if tick >= warm {
                 lateral = lateral.max((s.pose.position.y - origin.pose.position.y).abs());
                 yaw = yaw.max((s.pose.yaw - origin.pose.yaw).abs());
-                if let Some(m) = s.stability_margin {
+                if let Some(m) = s.stability_margin() {
                     margin = Some(margin.map_or(m, |v: f64| v.min(m)));
                 }
             }

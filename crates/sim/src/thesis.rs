@@ -182,10 +182,8 @@ pub struct SimState {
     pub foot_positions: [Vector3<f64>; 6],
     pub foot_forces: [Vector3<f64>; 6],
     pub in_contact: [bool; 6],
-    /// ZMP on the floor (None in free fall) and its signed stability margin (None without
-    /// contact).
+    /// ZMP on the floor (None in free fall).
     pub zmp: Option<Vector2<f64>>,
-    pub stability_margin: Option<f64>,
 }
 
 impl SimState {
@@ -205,8 +203,27 @@ impl SimState {
             foot_forces: [Vector3::zeros(); 6],
             in_contact: [false; 6],
             zmp: None,
-            stability_margin: None,
         }
+    }
+
+    /// The support polygon: the convex hull of the feet that touch the floor and push on it.
+    pub fn support(&self) -> SupportPolygon {
+        let mut contacts = [Vector2::zeros(); 6];
+        let mut n = 0;
+        for i in 0..6 {
+            if self.in_contact[i] && self.foot_forces[i].z > 0.0 {
+                contacts[n] = self.foot_positions[i].xy();
+                n += 1;
+            }
+        }
+        SupportPolygon::from_points(&contacts[..n])
+    }
+
+    /// The ZMP's signed stability margin in the support polygon (positive inside; None in free
+    /// fall or without contact). Worked out when asked: a controller reads it once per control
+    /// period, the simulator steps many times in one.
+    pub fn stability_margin(&self) -> Option<f64> {
+        self.zmp.and_then(|z| self.support().stability_margin(&z))
     }
 }
 
@@ -624,16 +641,6 @@ impl ThesisModel {
         sums.moment_y += Lanes::sum(&moment_y);
         sums.load += Lanes::sum(&load);
         let zmp_point = sums.point(g);
-        let mut contacts = [Vector2::zeros(); 6];
-        let mut n = 0;
-        for i in 0..6 {
-            if in_contact[i] && foot_forces[i].z > 0.0 {
-                contacts[n] = foot_positions[i].xy();
-                n += 1;
-            }
-        }
-        let support = SupportPolygon::from_points(&contacts[..n]);
-        let margin = zmp_point.and_then(|z| support.stability_margin(&z));
 
         self.state = SimState {
             step,
@@ -649,7 +656,6 @@ impl ThesisModel {
             foot_forces,
             in_contact,
             zmp: zmp_point,
-            stability_margin: margin,
         };
         self.check_divergence()?;
         Ok(&self.state)

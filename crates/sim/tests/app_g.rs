@@ -252,7 +252,7 @@ fn extending_one_leg_lifts_that_side() {
         );
         assert!(!s.in_contact[LegId::L1.index()] && !s.in_contact[LegId::L3.index()]);
         assert!(s.foot_forces[LegId::L2.index()].z > 0.3 * robot.total_mass() * GRAVITY);
-        assert!(s.stability_margin.unwrap() > 0.0);
+        assert!(s.stability_margin().unwrap() > 0.0);
         let joints = s.joint_angles[LegId::L2.index()];
         for j in 0..3 {
             assert!(

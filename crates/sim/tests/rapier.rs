@@ -106,7 +106,7 @@ fn at_rest_the_feet_carry_the_weight_at_the_thesis_models_height() {
         "creeps to {:?}",
         s.pose.position
     );
-    assert!(s.stability_margin.unwrap() > 0.1);
+    assert!(s.stability_margin().unwrap() > 0.1);
 }
 
 #[test]
@@ -309,7 +309,7 @@ fn walk_on_terrain(x0: f64, seconds: f64) -> (Vec<[f64; 5]>, hexapod_sim::SimSta
                 s.pose.position.z,
                 s.pose.roll,
                 s.pose.pitch,
-                s.stability_margin.unwrap_or(f64::NAN),
+                s.stability_margin().unwrap_or(f64::NAN),
             ]);
         }
     }
@@ -506,7 +506,7 @@ fn extending_one_leg_lifts_that_side() {
     );
     assert!(!s.in_contact[LegId::L1.index()] && !s.in_contact[LegId::L3.index()]);
     assert!(s.foot_forces[LegId::L2.index()].z > 0.3 * robot.total_mass() * GRAVITY);
-    assert!(s.stability_margin.unwrap() > 0.0);
+    assert!(s.stability_margin().unwrap() > 0.0);
 }
 
 #[test]
