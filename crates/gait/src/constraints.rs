@@ -118,10 +118,62 @@ pub struct LegGeometry {
     c: Constraints,
     /// What the normal positions themselves break (checked once: every resolution needs it).
     standing: Option<Reason>,
+    /// Per leg, the radius of a disk about the normal position that the joint limits allow at
+    /// the stance height (see [`reachable_radius`]): a point inside it needs no inverse
+    /// kinematics to pass the joint-limit check.
+    reachable: [f64; 6],
 }
 
 /// Feasibility slack: a boundary point counts as inside (m, or rad for angles).
 const EPS: f64 = 1e-9;
+
+/// The radius of a disk about `normal` (body frame x, y) in which the inverse kinematics of
+/// leg `leg` succeeds at `height`: along 24 rays from the normal position the first point the
+/// joint limits refuse within 5 cm is found (5 mm steps, then bisection to 5 µm), and the
+/// nearest less a fifth is taken — between two rays 15° apart the boundary can come closer
+/// than at either (by 0.9 % for a straight one). Zero if the normal position itself is
+/// refused. 5 cm covers the strides a walk asks for (a 0.05 m stride puts the AEP and PEP
+/// 2.5 cm from the normal position); beyond, the kinematics decide. The feasible region of a
+/// leg at a fixed height is bounded by smooth curves (θ2 and θ3 depend on the distance from
+/// the coxa axis alone, θ1 on the direction), so no narrow gap hides between steps.
+fn reachable_radius(robot: &Robot, leg: usize, normal: &Vector2<f64>, height: f64) -> f64 {
+    let model = robot.leg(LegId::ALL[leg]);
+    let ok = |p: Vector2<f64>| model.ik_body(&Vector3::new(p.x, p.y, -height)).is_ok();
+    if !ok(*normal) {
+        return 0.0;
+    }
+    const RAYS: usize = 24;
+    const STEP: f64 = 0.005;
+    let mut nearest: f64 = 0.05;
+    for k in 0..RAYS {
+        let a = std::f64::consts::TAU * k as f64 / RAYS as f64;
+        let u = Vector2::new(a.cos(), a.sin());
+        let mut inside = 0.0;
+        let mut s: f64 = STEP;
+        loop {
+            let s_probe = s.min(nearest);
+            if !ok(normal + u * s_probe) {
+                let mut outside = s_probe;
+                for _ in 0..10 {
+                    let mid = 0.5 * (inside + outside);
+                    if ok(normal + u * mid) {
+                        inside = mid;
+                    } else {
+                        outside = mid;
+                    }
+                }
+                nearest = inside;
+                break;
+            }
+            if s_probe >= nearest {
+                break;
+            }
+            inside = s_probe;
+            s += STEP;
+        }
+    }
+    0.8 * nearest
+}
 
 /// The six AEP and PEP points of a command (body frame x, y, m).
 pub fn extremes(normal: &[Vector2<f64>; 6], cmd: &GaitCommand) -> [[Vector2<f64>; 2]; 6] {
@@ -143,6 +195,7 @@ impl LegGeometry {
             LegId::L1 | LegId::R1 => (c.domain_x, f64::INFINITY),
             LegId::L3 | LegId::R3 => (f64::NEG_INFINITY, -c.domain_x),
         });
+        let reachable = std::array::from_fn(|i| reachable_radius(robot, i, &normal[i], height));
         let mut g = Self {
             robot: robot.clone(),
             normal,
@@ -151,6 +204,7 @@ impl LegGeometry {
             height,
             c,
             standing: None,
+            reachable,
         };
         g.standing = g.violation(&GaitCommand::STOP);
         g
@@ -181,10 +235,17 @@ impl LegGeometry {
             return Some(Reason::Domain { leg: id, extreme });
         }
         let target = Vector3::new(p.x, p.y, -self.height);
-        if self.robot.leg(id).ik_body(&target).is_err() {
+        let near = (p - self.normal[leg]).norm_squared() < self.reachable[leg].powi(2);
+        if !near && self.robot.leg(id).ik_body(&target).is_err() {
             return Some(Reason::JointLimit { leg: id, extreme });
         }
         None
+    }
+
+    /// The radius about leg `leg`'s normal position within which the joint limits are known to
+    /// allow every foot point (see [`reachable_radius`]).
+    pub fn reachable_radius(&self, leg: LegId) -> f64 {
+        self.reachable[leg.index()]
     }
 
     /// The first constraint the command breaks, if any.

@@ -447,3 +447,38 @@ fn constraints_default_matches_the_seed() {
     let c = Constraints::default();
     assert_eq!((c.reach_min, c.reach_max, c.domain_x), (0.01, 0.17, 0.095));
 }
+
+proptest! {
+    /// The joint-limit shortcut: every point of a leg's reachable disk is one the inverse
+    /// kinematics reaches at the stance height.
+    #[test]
+    fn the_reachable_disks_hold_only_reachable_points(
+        leg in 0usize..6, r in 0.0f64..1.0, a in 0.0f64..std::f64::consts::TAU,
+        height in prop::sample::select(vec![1.0, 0.7, 1.2]),
+    ) {
+        // At the stance height and at others: at 1.2 times it the joint limits come within
+        // 2–2.5 cm of the normal positions.
+        let robot = Robot::seed();
+        let g = LegGeometry::new(
+            &robot,
+            height * robot.standing_height,
+            GaitConfig::default_gait().constraints,
+        );
+        let id = LegId::ALL[leg];
+        let radius = g.reachable_radius(id);
+        let p = g.normal()[leg] + Vector2::new(a.cos(), a.sin()) * (r.sqrt() * radius);
+        let target = hexapod_kinematics::nalgebra::Vector3::new(p.x, p.y, -g.height());
+        prop_assert!(g.robot().leg(id).ik_body(&target).is_ok(), "{id} at {p:?} ({radius} m disk)");
+    }
+}
+
+#[test]
+fn the_reachable_disks_cover_a_stride() {
+    // Wide enough that a stride of the default gait (0.05 m, AEP and PEP 2.5 cm from the
+    // normal position) needs no inverse kinematics to pass the joint limits.
+    let g = geometry();
+    for id in LegId::ALL {
+        let r = g.reachable_radius(id);
+        assert!(r > 0.03, "{id}: {r} m");
+    }
+}
