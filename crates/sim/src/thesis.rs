@@ -17,7 +17,7 @@
 //!
 //! # Speed
 //! The legs' pass ([`crate::legs`]) is Newton–Euler in body coordinates fused with the forward
-//! kinematics, run for the six legs side by side in SIMD lanes ([`crate::lanes`]); the
+//! kinematics, run for the legs side by side in SIMD lanes, two at a time ([`crate::lanes`]); the
 //! contacts' stiffness and damping enter the solve as one lane-wise sum; the 6×6 system is
 //! solved by block elimination on its 3×3 blocks (two cofactor inverses) rather than a
 //! Cholesky factorization's six dependent square roots. No step allocates.
