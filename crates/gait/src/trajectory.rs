@@ -75,7 +75,7 @@ impl SwingProfile {
         let n = self.heights.len();
         let h = 1.0 / (n + 1) as f64;
         if k == 0 || k == n + 1 {
-            return 0.0 * h;
+            return 0.0;
         }
         let y = |k| self.knot(k);
         let (d0, d1) = ((y(k) - y(k - 1)) / h, (y(k + 1) - y(k)) / h);

@@ -106,57 +106,46 @@ impl Legs {
     /// child's columns are `(cos θ c₀ + sin θ b₁, cos θ b₁ − sin θ c₀, z)` and its origin is
     /// the parent's plus `a c₀ + d z`.
     pub fn kinematics(&self, q: &[[f64; 3]; N], qd: &[[f64; 3]; N], out: &mut LegsKinematics) {
+        // Legs s .. s + W at a time.
         for s in (0..N).step_by(W) {
-            self.kinematics_of(s, q, qd, out);
-        }
-    }
-
-    /// [`Legs::kinematics`] of legs `s .. s + W`.
-    #[inline(always)]
-    fn kinematics_of(
-        &self,
-        s: usize,
-        q: &[[f64; 3]; N],
-        qd: &[[f64; 3]; N],
-        out: &mut LegsKinematics,
-    ) {
-        let mut sin = [Lanes::<W>::default(); 3];
-        let mut cos = [Lanes::<W>::default(); 3];
-        let mut rate = [Lanes::<W>::default(); 3];
-        for l in 0..W {
-            for k in 0..3 {
-                let theta = q[s + l][k] + self.links[k].theta_offset.0[s + l];
-                (sin[k].0[l], cos[k].0[l]) = theta.sin_cos();
-                rate[k].0[l] = qd[s + l][k];
+            let mut sin = [Lanes::<W>::default(); 3];
+            let mut cos = [Lanes::<W>::default(); 3];
+            let mut rate = [Lanes::<W>::default(); 3];
+            for l in 0..W {
+                for k in 0..3 {
+                    let theta = q[s + l][k] + self.links[k].theta_offset.0[s + l];
+                    (sin[k].0[l], cos[k].0[l]) = theta.sin_cos();
+                    rate[k].0[l] = qd[s + l][k];
+                }
             }
+            let [mut c0, mut c1, mut c2] = self.mount_rot.chunk::<W>(s).0;
+            let mut origin = self.mount_pos.chunk::<W>(s);
+            let mut axes = [Vec3s::<W>::default(); 3];
+            let mut origins = [Vec3s::<W>::default(); 3];
+            for k in 0..3 {
+                let c = &self.links[k];
+                let (cos_alpha, sin_alpha) = (c.cos_alpha.chunk(s), c.sin_alpha.chunk(s));
+                let b1 = c1 * cos_alpha + c2 * sin_alpha;
+                let z = c2 * cos_alpha - c1 * sin_alpha;
+                let x = c0 * cos[k] + b1 * sin[k];
+                let y = b1 * cos[k] - c0 * sin[k];
+                origin += c0 * c.a.chunk(s) + z * c.d.chunk(s);
+                let rot = Mat3s([x, y, z]);
+                out.rot[k].set_chunk(s, &rot);
+                out.origin[k].set_chunk(s, &origin);
+                out.com[k].set_chunk(s, &(origin + rot.mul_vec(&c.com.chunk(s))));
+                out.inertia[k].set_chunk(s, &rot.similarity(&c.inertia.chunk(s)));
+                (axes[k], origins[k]) = (z, origin);
+                (c0, c1, c2) = (x, y, z);
+            }
+            let foot = origin + c0 * self.foot_offset.chunk(s);
+            let mut foot_velocity = Vec3s::<W>::default();
+            for k in 0..3 {
+                foot_velocity += axes[k].cross(&(foot - origins[k])) * rate[k];
+            }
+            out.foot.set_chunk(s, &foot);
+            out.foot_velocity.set_chunk(s, &foot_velocity);
         }
-        let [mut c0, mut c1, mut c2] = self.mount_rot.chunk::<W>(s).0;
-        let mut origin = self.mount_pos.chunk::<W>(s);
-        let mut axes = [Vec3s::<W>::default(); 3];
-        let mut origins = [Vec3s::<W>::default(); 3];
-        for k in 0..3 {
-            let c = &self.links[k];
-            let (cos_alpha, sin_alpha) = (c.cos_alpha.chunk(s), c.sin_alpha.chunk(s));
-            let b1 = c1 * cos_alpha + c2 * sin_alpha;
-            let z = c2 * cos_alpha - c1 * sin_alpha;
-            let x = c0 * cos[k] + b1 * sin[k];
-            let y = b1 * cos[k] - c0 * sin[k];
-            origin += c0 * c.a.chunk(s) + z * c.d.chunk(s);
-            let rot = Mat3s([x, y, z]);
-            out.rot[k].set_chunk(s, &rot);
-            out.origin[k].set_chunk(s, &origin);
-            out.com[k].set_chunk(s, &(origin + rot.mul_vec(&c.com.chunk(s))));
-            out.inertia[k].set_chunk(s, &rot.similarity(&c.inertia.chunk(s)));
-            (axes[k], origins[k]) = (z, origin);
-            (c0, c1, c2) = (x, y, z);
-        }
-        let foot = origin + c0 * self.foot_offset.chunk(s);
-        let mut foot_velocity = Vec3s::<W>::default();
-        for k in 0..3 {
-            foot_velocity += axes[k].cross(&(foot - origins[k])) * rate[k];
-        }
-        out.foot.set_chunk(s, &foot);
-        out.foot_velocity.set_chunk(s, &foot_velocity);
     }
 }
 
@@ -173,72 +162,57 @@ impl LegsKinematics {
         foot_force: &Vec3s,
         out: &mut LegsWrench,
     ) {
+        // Legs s .. s + W at a time.
         for s in (0..N).step_by(W) {
-            self.dynamics_of(s, legs, qd, qdd, body, foot_force, out);
+            // Outward: angular velocity and acceleration of each link, acceleration of its origin
+            // (fixed in the parent link) and of its centre of mass; the inertial force and moment.
+            let mut omega = Vec3s::<W>::splat(&body.omega);
+            let mut omega_dot = Vec3s::<W>::splat(&body.omega_dot);
+            let mut accel = Vec3s::<W>::splat(&body.accel);
+            let mut prev_origin = Vec3s::<W>::default();
+            let mut force = [Vec3s::<W>::default(); 3];
+            let mut moment = [Vec3s::<W>::default(); 3];
+            for k in 0..3 {
+                let rate = Lanes::<W>(std::array::from_fn(|l| qd[s + l][k]));
+                let rate_dot = Lanes::<W>(std::array::from_fn(|l| qdd[s + l][k]));
+                let origin = self.origin[k].chunk::<W>(s);
+                let axis = self.rot[k].0[2].chunk::<W>(s);
+                let p = origin - prev_origin;
+                accel += omega_dot.cross(&p) + omega.cross(&omega.cross(&p));
+                let spin = axis * rate;
+                omega_dot += axis * rate_dot + omega.cross(&spin);
+                omega += spin;
+                let r = self.com[k].chunk::<W>(s) - origin;
+                let ac = accel + omega_dot.cross(&r) + omega.cross(&omega.cross(&r));
+                out.com_accel[k].set_chunk(s, &ac);
+                force[k] = ac * legs.links[k].mass.chunk(s);
+                let inertia = self.inertia[k].chunk::<W>(s);
+                moment[k] = inertia.mul_vec(&omega_dot) + omega.cross(&inertia.mul_vec(&omega));
+                prev_origin = origin;
+            }
+            // Inward: the force and moment (about the link origin) each link receives from its
+            // parent; at the tip the foot pushes on the ground with −foot_force.
+            let mut f_next = -foot_force.chunk::<W>(s);
+            let mut n_next = Vec3s::<W>::default();
+            let mut next_origin = self.foot.chunk::<W>(s);
+            for k in (0..3).rev() {
+                let origin = self.origin[k].chunk::<W>(s);
+                let f = force[k] + f_next;
+                let n = moment[k]
+                    + n_next
+                    + (self.com[k].chunk::<W>(s) - origin).cross(&force[k])
+                    + (next_origin - origin).cross(&f_next);
+                out.torques[k].set_chunk(s, &n.dot(&self.rot[k].0[2].chunk::<W>(s)));
+                f_next = f;
+                n_next = n;
+                next_origin = origin;
+            }
+            // The body gives the coxa f₁, n₁ at the coxa origin; the leg's action on the body is
+            // their opposite, here about the body origin.
+            out.force.set_chunk(s, &-f_next);
+            out.torque
+                .set_chunk(s, &-(n_next + next_origin.cross(&f_next)));
         }
-    }
-
-    /// [`LegsKinematics::dynamics`] of legs `s .. s + W`.
-    #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn dynamics_of(
-        &self,
-        s: usize,
-        legs: &Legs,
-        qd: &[[f64; 3]; N],
-        qdd: &[[f64; 3]; N],
-        body: &FrameMotion,
-        foot_force: &Vec3s,
-        out: &mut LegsWrench,
-    ) {
-        // Outward: angular velocity and acceleration of each link, acceleration of its origin
-        // (fixed in the parent link) and of its centre of mass; the inertial force and moment.
-        let mut omega = Vec3s::<W>::splat(&body.omega);
-        let mut omega_dot = Vec3s::<W>::splat(&body.omega_dot);
-        let mut accel = Vec3s::<W>::splat(&body.accel);
-        let mut prev_origin = Vec3s::<W>::default();
-        let mut force = [Vec3s::<W>::default(); 3];
-        let mut moment = [Vec3s::<W>::default(); 3];
-        for k in 0..3 {
-            let rate = Lanes::<W>(std::array::from_fn(|l| qd[s + l][k]));
-            let rate_dot = Lanes::<W>(std::array::from_fn(|l| qdd[s + l][k]));
-            let origin = self.origin[k].chunk::<W>(s);
-            let axis = self.rot[k].0[2].chunk::<W>(s);
-            let p = origin - prev_origin;
-            accel += omega_dot.cross(&p) + omega.cross(&omega.cross(&p));
-            let spin = axis * rate;
-            omega_dot += axis * rate_dot + omega.cross(&spin);
-            omega += spin;
-            let r = self.com[k].chunk::<W>(s) - origin;
-            let ac = accel + omega_dot.cross(&r) + omega.cross(&omega.cross(&r));
-            out.com_accel[k].set_chunk(s, &ac);
-            force[k] = ac * legs.links[k].mass.chunk(s);
-            let inertia = self.inertia[k].chunk::<W>(s);
-            moment[k] = inertia.mul_vec(&omega_dot) + omega.cross(&inertia.mul_vec(&omega));
-            prev_origin = origin;
-        }
-        // Inward: the force and moment (about the link origin) each link receives from its
-        // parent; at the tip the foot pushes on the ground with −foot_force.
-        let mut f_next = -foot_force.chunk::<W>(s);
-        let mut n_next = Vec3s::<W>::default();
-        let mut next_origin = self.foot.chunk::<W>(s);
-        for k in (0..3).rev() {
-            let origin = self.origin[k].chunk::<W>(s);
-            let f = force[k] + f_next;
-            let n = moment[k]
-                + n_next
-                + (self.com[k].chunk::<W>(s) - origin).cross(&force[k])
-                + (next_origin - origin).cross(&f_next);
-            out.torques[k].set_chunk(s, &n.dot(&self.rot[k].0[2].chunk::<W>(s)));
-            f_next = f;
-            n_next = n;
-            next_origin = origin;
-        }
-        // The body gives the coxa f₁, n₁ at the coxa origin; the leg's action on the body is
-        // their opposite, here about the body origin.
-        out.force.set_chunk(s, &-f_next);
-        out.torque
-            .set_chunk(s, &-(n_next + next_origin.cross(&f_next)));
     }
 
     /// The links of all legs as one rigid body about the body origin.
