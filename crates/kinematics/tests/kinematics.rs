@@ -234,7 +234,14 @@ fn angles_strategy() -> impl Strategy<Value = [f64; 3]> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(2000))]
+    // About a third of the random joint angles put the foot under the body, where
+    // `ik_of_fk_is_identity` does not apply and rejects the case: allow for that many rejects
+    // (the default of 1024 fails one run in about forty).
+    #![proptest_config(ProptestConfig {
+        cases: 2000,
+        max_global_rejects: 20_000,
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn fk_of_ik_is_identity(leg in leg_strategy(), q in angles_strategy()) {
