@@ -340,7 +340,7 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
                 contact: s.in_contact,
             }));
         }
-        let xy = s.pose.position.xy();
+        let xy = s.position.xy();
         // Path length sampled every half second: the gait's sway is not distance walked.
         if (s.time_s / 0.5).floor() != ((s.time_s - period) / 0.5).floor() {
             distance += (xy - last_xy).norm();
@@ -355,7 +355,7 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         } else {
             negative_s = 0.0;
         }
-        if !s.pose.position.iter().all(|v| v.is_finite()) {
+        if !s.position.iter().all(|v| v.is_finite()) {
             bail!("the simulation diverged at t = {:.3} s", s.time_s);
         }
         // Body centre from the tape while on an on-line edge.
@@ -378,8 +378,8 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         if let Some(l) = &mut logger {
             l.log(Record::Truth(mcap_log::Truth {
                 time_s: s.time_s,
-                position: [s.pose.position.x, s.pose.position.y, s.pose.position.z],
-                rpy: [s.pose.roll, s.pose.pitch, s.pose.yaw],
+                position: [s.position.x, s.position.y, s.position.z],
+                rpy: s.pose().rpy(),
                 zmp_margin_m: s.stability_margin(),
                 in_contact: s.in_contact,
                 tape_distance_m: if tape_d.is_finite() { tape_d } else { -1.0 },

@@ -385,25 +385,25 @@ pub fn simulate(o: TeleopSimOptions) -> Result<TeleopSummary> {
                 joint_change = joint_change.max((a - b).abs());
             }
             if settled_at.is_none() && now >= t + 0.5 {
-                settled_at = Some(model.state().pose.position.xy());
+                settled_at = Some(model.state().position.xy());
             }
         }
         let s = model.run_for(&joints, period).context("simulator")?;
         if first_halt && settled_at.is_some() {
-            held_xy = Some(s.pose.position.xy());
+            held_xy = Some(s.position.xy());
         }
-        if !s.pose.position.iter().all(|v| v.is_finite()) {
+        if !s.position.iter().all(|v| v.is_finite()) {
             anyhow::bail!("the simulation diverged at t = {:.3} s", s.time_s);
         }
         if let Some(m) = s.stability_margin() {
             zmp_min = zmp_min.min(m);
         }
-        farthest = farthest.max((s.pose.position.xy() - start.pose.position.xy()).norm());
+        farthest = farthest.max((s.position.xy() - start.position.xy()).norm());
         if let Some(l) = &mut logger {
             l.log(Record::Truth(mcap_log::Truth {
                 time_s: s.time_s,
-                position: [s.pose.position.x, s.pose.position.y, s.pose.position.z],
-                rpy: [s.pose.roll, s.pose.pitch, s.pose.yaw],
+                position: [s.position.x, s.position.y, s.position.z],
+                rpy: s.pose().rpy(),
                 zmp_margin_m: s.stability_margin(),
                 in_contact: s.in_contact,
                 tape_distance_m: -1.0,
@@ -425,14 +425,14 @@ pub fn simulate(o: TeleopSimOptions) -> Result<TeleopSummary> {
             }));
         }
         if let Some(ui) = &mut ui {
-            let p = s.pose.position;
+            let p = s.position;
             let mut extra = vec![format!(
                 "t {:7.1} s  body ({:+.3}, {:+.3}, {:.3}) m  heading {:+.3} rad  ZMP margin {}",
                 s.time_s,
                 p.x,
                 p.y,
                 p.z,
-                s.pose.yaw,
+                s.pose().yaw,
                 s.stability_margin()
                     .map_or("-".into(), |m| format!("{m:.3} m"))
             )];
@@ -453,7 +453,7 @@ pub fn simulate(o: TeleopSimOptions) -> Result<TeleopSummary> {
     drop(ui);
     let s = *model.state();
     let (dr, dr_yaw) = driver.dead_reckoned;
-    let end_xy = s.pose.position.xy();
+    let end_xy = s.position.xy();
     let log_path = match logger {
         Some(l) => {
             let p = l.path().display().to_string();
@@ -466,12 +466,12 @@ pub fn simulate(o: TeleopSimOptions) -> Result<TeleopSummary> {
         outcome,
         sim_time_s: s.time_s,
         wall_time_s: wall.elapsed().as_secs_f64(),
-        start: [start.pose.position.x, start.pose.position.y, start.pose.yaw],
-        end: [end_xy.x, end_xy.y, s.pose.yaw],
+        start: [start.position.x, start.position.y, start.pose().yaw],
+        end: [end_xy.x, end_xy.y, s.pose().yaw],
         dead_reckoned_end: [dr.x, dr.y, dr_yaw],
-        distance_from_start_m: (end_xy - start.pose.position.xy()).norm(),
+        distance_from_start_m: (end_xy - start.position.xy()).norm(),
         farthest_from_start_m: farthest,
-        end_height_m: s.pose.position.z,
+        end_height_m: s.position.z,
         dead_reckoning_error_m: (end_xy - dr).norm(),
         zmp_margin_min_m: if zmp_min.is_finite() { zmp_min } else { 0.0 },
         inputs: driver.teleop.events(),

@@ -145,7 +145,7 @@ fn track(course: &Course, start: BodyPose, seconds: f64, setup: Setup) -> Run {
         view.moved(moved, turned);
         measured = s.joint_angles;
         // Ground truth: offset from the tape and heading against its tangent.
-        let xy = s.pose.position.xy();
+        let xy = s.position.xy();
         travelled += (xy - last).norm();
         last = xy;
         let (seg, dist) = course
@@ -172,7 +172,7 @@ fn track(course: &Course, start: BodyPose, seconds: f64, setup: Setup) -> Run {
         let t = (q - p).normalize();
         let side = t.perp(&(xy - seg.point_at(s0))).signum();
         let heading = t.y.atan2(t.x);
-        let err = (s.pose.yaw - heading + std::f64::consts::PI)
+        let err = (s.pose().yaw - heading + std::f64::consts::PI)
             .rem_euclid(2.0 * std::f64::consts::PI)
             - std::f64::consts::PI;
         trace.push((travelled, side * dist, err));

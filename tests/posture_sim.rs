@@ -98,7 +98,7 @@ fn a_body_tilt_on_the_thesis_model_tilts_the_body_and_leaves_the_feet_put() {
     let mut g = Generator::new(&robot, &GaitConfig::default_gait()).unwrap();
     m.run_for(&g.output().joints, 1.0).unwrap();
     let feet0 = m.state().foot_positions;
-    let z0 = m.state().pose.position.z;
+    let z0 = m.state().position.z;
     let want = BodyOffset::new(Vector3::new(0.0, 0.0, 0.02), 0.1, -0.08, 0.0);
     assert!(g.set_body(want).limit.is_none());
     for _ in 0..150 {
@@ -107,12 +107,16 @@ fn a_body_tilt_on_the_thesis_model_tilts_the_body_and_leaves_the_feet_put() {
     }
     let s = m.state();
     // The servos' steady-state error under load leaves a few mrad and millimetres.
-    assert!((s.pose.roll - 0.1).abs() < 0.02, "roll {}", s.pose.roll);
-    assert!((s.pose.pitch + 0.08).abs() < 0.02, "pitch {}", s.pose.pitch);
+    assert!((s.pose().roll - 0.1).abs() < 0.02, "roll {}", s.pose().roll);
     assert!(
-        (s.pose.position.z - z0 - 0.02).abs() < 0.005,
+        (s.pose().pitch + 0.08).abs() < 0.02,
+        "pitch {}",
+        s.pose().pitch
+    );
+    assert!(
+        (s.position.z - z0 - 0.02).abs() < 0.005,
         "rose {} m",
-        s.pose.position.z - z0
+        s.position.z - z0
     );
     for (k, (now, before)) in s.foot_positions.iter().zip(&feet0).enumerate() {
         let slip = (now.xy() - before.xy()).norm();

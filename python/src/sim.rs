@@ -108,11 +108,11 @@ fn simulate<'py>(
             let s = model.state();
             t[k] = s.time_s;
             for j in 0..3 {
-                position[(k, j)] = s.pose.position[j];
+                position[(k, j)] = s.position[j];
             }
-            rpy[(k, 0)] = s.pose.roll;
-            rpy[(k, 1)] = s.pose.pitch;
-            rpy[(k, 2)] = s.pose.yaw;
+            rpy[(k, 0)] = s.pose().roll;
+            rpy[(k, 1)] = s.pose().pitch;
+            rpy[(k, 2)] = s.pose().yaw;
             for l in 0..6 {
                 for j in 0..3 {
                     joints[(k, l, j)] = s.joint_angles[l][j];

@@ -709,7 +709,7 @@ impl Generator {
         let body = o.body;
         let to_body = body.rotation().inverse();
         let beta = self.pattern.duty;
-        let next = (self.phase + dt / self.period).rem_euclid(1.0);
+        let next = crate::pattern::fraction(self.phase + dt / self.period);
         // The body's commanded motion this tick: v and θ per stance phase.
         let stance_s = beta * self.period;
         let d =

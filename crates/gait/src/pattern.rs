@@ -72,7 +72,7 @@ impl Pattern {
         // each of them.
         for k in 0..6 {
             for edge in [self.swing_start[k], self.swing_start[k] + 1.0 - self.duty] {
-                let phase = (edge + 1e-9).rem_euclid(1.0);
+                let phase = fraction(edge + 1e-9);
                 let count = (0..6).filter(|&i| self.in_swing(i, phase)).count();
                 if count > 3 {
                     return Err(PatternError::TooManyInAir { count, phase });
@@ -85,10 +85,31 @@ impl Pattern {
     /// The leg's phase in its own step cycle at cycle phase `t` ∈ [0, 1): 0 = touch-down,
     /// `duty` = lift-off.
     pub fn leg_phase(&self, leg: usize, t: f64) -> f64 {
-        (t - self.swing_start[leg] + self.duty).rem_euclid(1.0)
+        fraction(t - self.swing_start[leg] + self.duty)
     }
 
     pub fn in_swing(&self, leg: usize, t: f64) -> bool {
         self.leg_phase(leg, t) >= self.duty
+    }
+}
+
+/// A phase wrapped to [0, 1): `x − ⌊x⌋`, which is `x.rem_euclid(1.0)` to the bit (both are
+/// exact; only the sign of a zero may differ) without the software `fmod` that `rem_euclid` calls.
+pub(crate) fn fraction(x: f64) -> f64 {
+    x - x.floor()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// `fraction` is the standard library's Euclidean remainder by one, bit for bit, over the
+        /// phases a gait forms (a phase plus a tick, a phase less a swing start plus the duty).
+        #[test]
+        fn fraction_is_the_euclidean_remainder(x in -2.0f64..3.0) {
+            prop_assert_eq!(fraction(x).to_bits(), x.rem_euclid(1.0).to_bits());
+        }
     }
 }

@@ -96,6 +96,11 @@ impl BodyPose {
         Self::new(Vector3::new(x, y, z), 0.0, 0.0, 0.0)
     }
 
+    /// Roll, pitch and yaw, rad (the order of a log's `rpy`).
+    pub fn rpy(&self) -> [f64; 3] {
+        [self.roll, self.pitch, self.yaw]
+    }
+
     pub fn rotation(&self) -> Rotation3<f64> {
         Rotation3::from_euler_angles(self.roll, self.pitch, self.yaw)
     }
@@ -150,10 +155,16 @@ pub enum IkError {
 }
 
 /// Wrap an angle to (−π, π].
+#[inline]
 fn wrap(a: f64) -> f64 {
-    if a > -PI && a <= PI {
-        return a;
-    }
+    if a > -PI && a <= PI { a } else { wrap_turns(a) }
+}
+
+/// [`wrap`] for an angle outside (−π, π], out of line: inlined, the compiler evaluates the
+/// remainder (a software `fmod`) before it tests the range.
+#[cold]
+#[inline(never)]
+fn wrap_turns(a: f64) -> f64 {
     let w = a.rem_euclid(2.0 * PI);
     if w > PI { w - 2.0 * PI } else { w }
 }

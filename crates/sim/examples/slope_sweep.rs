@@ -52,13 +52,13 @@ fn climbs(slope_deg: f64, friction: f64) -> (bool, f64) {
             targets = script.joints(&robot, k as f64 * 0.001).unwrap_or(targets);
         }
         match sim.step(&targets) {
-            Ok(s) => tilt = tilt.max(s.pose.roll.abs().max(s.pose.pitch.abs())),
+            Ok(s) => tilt = tilt.max(s.pose().roll.abs().max(s.pose().pitch.abs())),
             Err(_) => return (false, tilt),
         }
     }
     let s = sim.state();
-    let on_top = s.pose.position.x > 1.0 + run + 0.15
-        && s.pose.position.z > top + robot.standing_height - 0.01;
+    let on_top =
+        s.position.x > 1.0 + run + 0.15 && s.position.z > top + robot.standing_height - 0.01;
     (on_top && tilt < 0.6, tilt)
 }
 

@@ -21,7 +21,7 @@
 //! let hold = sim.state().joint_angles;
 //! let s = sim.run(&hold, 0.5)?;
 //! // Resting on six springs: the body sinks by about a sixth of the weight over k.
-//! assert!((s.pose.position.z - 0.15).abs() < 1e-3);
+//! assert!((s.position.z - 0.15).abs() < 1e-3);
 //! # Ok::<(), hexapod_sim::SimError>(())
 //! ```
 

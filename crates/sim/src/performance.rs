@@ -160,7 +160,7 @@ pub fn measure_walk<M: Dynamics + ?Sized>(
     let dt = model.dt_s();
     let steps = (period_s / dt).round().max(1.0) as usize;
     let threshold = model.robot().total_mass() * GRAVITY / 3.0;
-    let start = model.state().pose.position.xy();
+    let start = model.state().position.xy();
     let mut t = Terms::default();
     let mut commanded = Vector2::zeros();
     let mut margin_min = f64::INFINITY;
@@ -193,12 +193,12 @@ pub fn measure_walk<M: Dynamics + ?Sized>(
                 .map(|v| v.abs())
                 .sum::<f64>()
                 * dt;
-            if !s.pose.position.iter().all(|v| v.is_finite()) {
+            if !s.position.iter().all(|v| v.is_finite()) {
                 return Err(WalkError::Diverged(s.time_s));
             }
         }
     }
-    let moved = (model.state().pose.position.xy() - start).norm();
+    let moved = (model.state().position.xy() - start).norm();
     let v = commanded.norm();
     t.displacement = (v * v - moved * moved).abs().sqrt();
     Ok(WalkMeasure {

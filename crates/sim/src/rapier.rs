@@ -481,7 +481,7 @@ impl RapierModel {
     pub fn set_velocity(&mut self, velocity: Vector3<f64>, angular_velocity: Vector3<f64>) {
         let rot = self.state.orientation;
         let w = rot * angular_velocity;
-        let origin = self.state.pose.position;
+        let origin = self.state.position;
         let handles: Vec<RigidBodyHandle> = std::iter::once(self.body)
             .chain(self.links.iter().flatten().copied())
             .collect();
@@ -626,14 +626,13 @@ impl RapierModel {
         let zmp_point = (fz > 1e-6).then(|| moment / fz);
 
         let step = self.state.step + 1;
-        let (roll, pitch, yaw) = orientation.euler_angles();
         self.last_v = v;
         self.last_w = w;
         self.last_qd = qd_all;
         self.state = SimState {
             step,
             time_s: step as f64 * dt,
-            pose: BodyPose::new(position, yaw, pitch, roll),
+            position,
             orientation,
             velocity: v,
             angular_velocity: rt * w,
@@ -680,7 +679,7 @@ impl RapierModel {
     fn check_divergence(&self) -> Result<(), SimError> {
         let s = &self.state;
         let finite3 = |v: &Vector3<f64>| v.iter().all(|x| x.is_finite());
-        if !finite3(&s.pose.position) || !finite3(&s.velocity) || !finite3(&s.angular_velocity) {
+        if !finite3(&s.position) || !finite3(&s.velocity) || !finite3(&s.angular_velocity) {
             return Err(self.diverged("body", "position or velocity is not finite"));
         }
         let speed_limit = 10.0;

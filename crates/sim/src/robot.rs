@@ -54,7 +54,7 @@ impl<M: Dynamics> SimulatedRobot<M> {
             let floor = self.model.floor_z_m();
             self.renderer.render(
                 &self.course,
-                &s.pose,
+                &s.pose(),
                 floor,
                 self.frame_index,
                 &mut self.frame,

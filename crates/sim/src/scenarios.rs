@@ -230,8 +230,8 @@ pub fn walk_open_loop(
         for _ in 0..per_tick {
             let s = sim.step(&targets)?;
             if tick >= warm {
-                lateral = lateral.max((s.pose.position.y - origin.pose.position.y).abs());
-                yaw = yaw.max((s.pose.yaw - origin.pose.yaw).abs());
+                lateral = lateral.max((s.position.y - origin.position.y).abs());
+                yaw = yaw.max((s.pose().yaw - origin.pose().yaw).abs());
                 if let Some(m) = s.stability_margin() {
                     margin = Some(margin.map_or(m, |v: f64| v.min(m)));
                 }
@@ -240,7 +240,7 @@ pub fn walk_open_loop(
     }
     let s = sim.state();
     Ok(WalkReport {
-        speed_m_s: (s.pose.position.x - origin.pose.position.x) / (s.time_s - origin.time_s),
+        speed_m_s: (s.position.x - origin.position.x) / (s.time_s - origin.time_s),
         lateral_max_m: lateral,
         yaw_max_rad: yaw,
         margin_min_m: margin,

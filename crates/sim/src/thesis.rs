@@ -167,8 +167,9 @@ impl SimParams {
 pub struct SimState {
     pub step: u64,
     pub time_s: f64,
-    /// Body pose (position of the body origin, yaw–pitch–roll).
-    pub pose: BodyPose,
+    /// Position of the body origin, world frame, m.
+    pub position: Vector3<f64>,
+    /// World ← body rotation ([`SimState::pose`] gives it as yaw–pitch–roll).
     pub orientation: UnitQuaternion<f64>,
     /// Velocity of the body origin, world frame, m/s.
     pub velocity: Vector3<f64>,
@@ -192,7 +193,7 @@ impl SimState {
         SimState {
             step: 0,
             time_s: 0.0,
-            pose,
+            position: pose.position,
             orientation: UnitQuaternion::from_rotation_matrix(&pose.rotation()),
             velocity: Vector3::zeros(),
             angular_velocity: Vector3::zeros(),
@@ -204,6 +205,13 @@ impl SimState {
             in_contact: [false; 6],
             zmp: None,
         }
+    }
+
+    /// The body's pose: position and yaw–pitch–roll, worked out from the orientation when read
+    /// (most steps are never asked).
+    pub fn pose(&self) -> BodyPose {
+        let (roll, pitch, yaw) = self.orientation.euler_angles();
+        BodyPose::new(self.position, yaw, pitch, roll)
     }
 
     /// The support polygon: the convex hull of the feet that touch the floor and push on it.
@@ -602,7 +610,6 @@ impl ThesisModel {
         // Report.
         let step = self.state.step + 1;
         let time_s = step as f64 * dt;
-        let (roll, pitch, yaw) = self.orientation.euler_angles();
         let grav_w = Vector3::new(0.0, 0.0, -g);
         let d_lin = delta.fixed_rows::<3>(0).into_owned();
         let d_ang = delta.fixed_rows::<3>(3).into_owned();
@@ -645,7 +652,7 @@ impl ThesisModel {
         self.state = SimState {
             step,
             time_s,
-            pose: BodyPose::new(self.position, yaw, pitch, roll),
+            position: self.position,
             orientation: self.orientation,
             velocity: self.velocity,
             angular_velocity: self.omega,
@@ -684,7 +691,7 @@ impl ThesisModel {
         let s = &self.state;
         let diverged = |body: &str, what: &str| self.diverged_at(s.step, body, what);
         let finite3 = |v: &Vector3<f64>| v.iter().all(|x| x.is_finite());
-        if !finite3(&s.pose.position) || !finite3(&s.velocity) || !finite3(&s.angular_velocity) {
+        if !finite3(&s.position) || !finite3(&s.velocity) || !finite3(&s.angular_velocity) {
             return Err(diverged("body", "position or velocity is not finite"));
         }
         let body = &self.robot.body;

@@ -137,11 +137,11 @@ fn drop_level_lands_on_all_feet_and_settles_without_oscillation() {
                     "dt {dt}: a foot left the floor at {}",
                     s.time_s
                 );
-                if s.pose.position.z < z_min {
-                    z_min = s.pose.position.z;
+                if s.position.z < z_min {
+                    z_min = s.position.z;
                     z_after_min = f64::NEG_INFINITY;
                 } else {
-                    z_after_min = z_after_min.max(s.pose.position.z);
+                    z_after_min = z_after_min.max(s.position.z);
                 }
             }
         }
@@ -163,7 +163,7 @@ fn drop_level_lands_on_all_feet_and_settles_without_oscillation() {
             s.velocity.norm() < 1e-4 && s.angular_velocity.norm() < 1e-3,
             "dt {dt}"
         );
-        assert!(s.pose.roll.abs() < 1e-3 && s.pose.pitch.abs() < 1e-3);
+        assert!(s.pose().roll.abs() < 1e-3 && s.pose().pitch.abs() < 1e-3);
         let k = sim.params().contact.stiffness_n_m;
         let weight = robot.total_mass() * GRAVITY;
         let total: f64 = s.foot_forces.iter().map(|f| f.z).sum();
@@ -181,7 +181,7 @@ fn drop_level_lands_on_all_feet_and_settles_without_oscillation() {
         }
         // Critically damped contact: the rebound above the final height after the deepest
         // compression is a small fraction of that compression.
-        let final_z = s.pose.position.z;
+        let final_z = s.position.z;
         let compression = final_z - z_min;
         assert!(compression > 0.0);
         assert!(
@@ -220,9 +220,9 @@ fn drop_rolled_lands_on_the_low_side_first_then_settles_level() {
         let s = sim.state();
         assert!(s.in_contact.iter().all(|&c| c));
         assert!(
-            s.pose.roll.abs() < 1e-3 && s.pose.pitch.abs() < 1e-3,
+            s.pose().roll.abs() < 1e-3 && s.pose().pitch.abs() < 1e-3,
             "dt {dt}: {:?}",
-            s.pose
+            s.pose()
         );
         assert!(s.velocity.norm() < 1e-3);
     }
@@ -246,9 +246,9 @@ fn extending_one_leg_lifts_that_side() {
         let pivot_y = robot.normal_foot(LegId::R2).y;
         let geometric = (0.02 / (l2.y - pivot_y)).atan();
         assert!(
-            s.pose.roll > 0.5 * geometric && s.pose.roll < 2.0 * geometric,
+            s.pose().roll > 0.5 * geometric && s.pose().roll < 2.0 * geometric,
             "dt {dt}: roll {} vs {geometric}",
-            s.pose.roll
+            s.pose().roll
         );
         assert!(!s.in_contact[LegId::L1.index()] && !s.in_contact[LegId::L3.index()]);
         assert!(s.foot_forces[LegId::L2.index()].z > 0.3 * robot.total_mass() * GRAVITY);
@@ -279,22 +279,22 @@ fn walk(params: SimParams, script: &TripodScript, cycles: usize) -> (f64, f64, f
         t = k as f64 * dt;
         sim.step(&script.joints(&robot, t).unwrap()).unwrap();
     }
-    let x0 = sim.state().pose.position.x;
+    let x0 = sim.state().position.x;
     let (mut y_max, mut yaw_max, mut wobble) = (0.0f64, 0.0f64, 0.0);
     for c in 0..cycles {
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
         for k in 0..per_cycle {
             t = warm + (c * per_cycle + k) as f64 * dt;
             let s = sim.step(&script.joints(&robot, t).unwrap()).unwrap();
-            y_max = y_max.max(s.pose.position.y.abs());
-            yaw_max = yaw_max.max(s.pose.yaw.abs());
-            lo = lo.min(s.pose.yaw);
-            hi = hi.max(s.pose.yaw);
+            y_max = y_max.max(s.position.y.abs());
+            yaw_max = yaw_max.max(s.pose().yaw.abs());
+            lo = lo.min(s.pose().yaw);
+            hi = hi.max(s.pose().yaw);
         }
         wobble += (hi - lo) / cycles as f64;
     }
     let _ = t;
-    let speed = (sim.state().pose.position.x - x0) / (cycles as f64 * script.period_s);
+    let speed = (sim.state().position.x - x0) / (cycles as f64 * script.period_s);
     (speed, y_max, yaw_max, wobble)
 }
 
@@ -342,7 +342,7 @@ fn stick_slip_friction_removes_the_viscous_yaw_wobble() {
 /// Positions of all 19 centres of mass.
 fn mass_points(robot: &Robot, sim: &ThesisModel) -> [(f64, Vector3<f64>); 19] {
     let s = sim.state();
-    robot.mass_points(&s.pose, &s.joint_angles)
+    robot.mass_points(&s.pose(), &s.joint_angles)
 }
 
 #[test]
@@ -450,7 +450,7 @@ fn same_inputs_give_the_same_bits() {
         *sim.state()
     };
     let (a, b) = (run(), run());
-    assert_eq!(a.pose.position.x.to_bits(), b.pose.position.x.to_bits());
+    assert_eq!(a.position.x.to_bits(), b.position.x.to_bits());
     assert_eq!(
         a.orientation.coords.map(f64::to_bits),
         b.orientation.coords.map(f64::to_bits)

@@ -75,14 +75,14 @@ fn at_rest_the_feet_carry_the_weight_at_the_thesis_models_height() {
     let robot = robot();
     let mut thesis = ThesisModel::standing(robot.clone(), SimParams::default()).unwrap();
     let hold = thesis.state().joint_angles;
-    let th = thesis.run_for(&hold, 1.0).unwrap().pose.position.z;
+    let th = thesis.run_for(&hold, 1.0).unwrap().position.z;
     let p = RapierParams::default();
     let mut sim = RapierModel::standing(robot.clone(), p, &[]).unwrap();
     sim.run_for(&hold, 1.0).unwrap();
     let (mut z, mut fz, n) = (0.0, 0.0, 500);
     for _ in 0..n {
         let s = sim.step(&hold).unwrap();
-        z += s.pose.position.z / f64::from(n);
+        z += s.position.z / f64::from(n);
         fz += s.foot_forces.iter().map(|f| f.z).sum::<f64>() / f64::from(n);
     }
     let weight = robot.total_mass() * GRAVITY;
@@ -100,12 +100,8 @@ fn at_rest_the_feet_carry_the_weight_at_the_thesis_models_height() {
         assert!((f.z - p.foot_radius_m).abs() < 0.002, "foot {i} at {f:?}");
     }
     assert!(s.in_contact.iter().filter(|&&c| c).count() >= 4);
-    assert!(s.pose.roll.abs() < 0.01 && s.pose.pitch.abs() < 0.01);
-    assert!(
-        s.pose.position.xy().norm() < 0.005,
-        "creeps to {:?}",
-        s.pose.position
-    );
+    assert!(s.pose().roll.abs() < 0.01 && s.pose().pitch.abs() < 0.01);
+    assert!(s.position.xy().norm() < 0.005, "creeps to {:?}", s.position);
     assert!(s.stability_margin().unwrap() > 0.1);
 }
 
@@ -136,11 +132,11 @@ fn a_drop_from_a_quarter_metre_lands_and_settles_at_the_rest_height() {
     let s = sim.run_for(&q, 1.0).unwrap();
     assert!(s.velocity.norm() < 0.01, "still moving at {:?}", s.velocity);
     assert!(
-        (s.pose.position.z - rest).abs() < 0.01,
+        (s.position.z - rest).abs() < 0.01,
         "settles at {} m (rest {rest} m)",
-        s.pose.position.z
+        s.position.z
     );
-    assert!(s.pose.roll.abs() < 0.02 && s.pose.pitch.abs() < 0.02);
+    assert!(s.pose().roll.abs() < 0.02 && s.pose().pitch.abs() < 0.02);
 }
 
 #[test]
@@ -179,8 +175,8 @@ fn same_inputs_give_the_same_bits() {
         *sim.state()
     };
     let (a, b) = (run(), run());
-    assert_eq!(a.pose.position.x.to_bits(), b.pose.position.x.to_bits());
-    assert_eq!(a.pose.yaw.to_bits(), b.pose.yaw.to_bits());
+    assert_eq!(a.position.x.to_bits(), b.position.x.to_bits());
+    assert_eq!(a.pose().yaw.to_bits(), b.pose().yaw.to_bits());
     assert_eq!(
         a.joint_angles[3][1].to_bits(),
         b.joint_angles[3][1].to_bits()
@@ -240,7 +236,7 @@ fn the_impulse_joint_variant_stands() {
     let fz: f64 = s.foot_forces.iter().map(|f| f.z).sum();
     let weight = robot.total_mass() * GRAVITY;
     assert!((fz - weight).abs() < 0.1 * weight, "{fz} N of {weight} N");
-    assert!(s.pose.position.z > 0.13);
+    assert!(s.position.z > 0.13);
 }
 
 #[test]
@@ -260,10 +256,10 @@ fn terrain_lifts_the_robot_where_it_stands() {
     let q = robot.standing_angles().unwrap();
     let rest = robot.standing_height + p.foot_radius_m;
     let mut on_floor = RapierModel::standing(robot.clone(), p, &[]).unwrap();
-    let z0 = on_floor.run_for(&q, 0.5).unwrap().pose.position.z;
+    let z0 = on_floor.run_for(&q, 0.5).unwrap().position.z;
     let pose = BodyPose::level_at(0.0, 0.0, rest + 0.02);
     let mut on_block = RapierModel::new(robot, p, &terrain, pose, q).unwrap();
-    let z1 = on_block.run_for(&q, 0.5).unwrap().pose.position.z;
+    let z1 = on_block.run_for(&q, 0.5).unwrap().position.z;
     assert!((z1 - z0 - 0.02).abs() < 0.001, "{z0} → {z1}");
 }
 
@@ -305,10 +301,10 @@ fn walk_on_terrain(x0: f64, seconds: f64) -> (Vec<[f64; 5]>, hexapod_sim::SimSta
         let s = sim.step(&targets).unwrap();
         if k % 10 == 0 {
             out.push([
-                s.pose.position.x,
-                s.pose.position.z,
-                s.pose.roll,
-                s.pose.pitch,
+                s.position.x,
+                s.position.z,
+                s.pose().roll,
+                s.pose().pitch,
                 s.stability_margin().unwrap_or(f64::NAN),
             ]);
         }
@@ -341,8 +337,8 @@ fn walks_up_the_9_degree_ramp_and_down_the_15_degree_ramp() {
     }
     assert!(samples.iter().all(|s| s[2].abs() < 0.1));
     assert!(samples.iter().all(|s| s[4].is_nan() || s[4] > -1e-9));
-    assert!(end.pose.position.x > 3.0, "ends at {:?}", end.pose.position);
-    assert!((end.pose.position.z - rest).abs() < 0.005);
+    assert!(end.position.x > 3.0, "ends at {:?}", end.position);
+    assert!((end.position.z - rest).abs() < 0.005);
 }
 
 #[test]
@@ -359,11 +355,7 @@ fn climbs_a_2_cm_edge_and_crosses_the_hump_field() {
         assert!((s[1] - rest - 0.02).abs() < 0.006, "{s:?}");
     }
     let (samples, end) = walk_on_terrain(4.1, 20.0);
-    assert!(
-        end.pose.position.x > 5.6,
-        "stuck at {:?}",
-        end.pose.position
-    );
+    assert!(end.position.x > 5.6, "stuck at {:?}", end.position);
     assert!(
         samples.iter().all(|s| s[2].abs() < 0.3 && s[3].abs() < 0.3),
         "tips"
@@ -387,7 +379,7 @@ fn fixed_base_step(
     sim.run_for(&targets, 0.5).unwrap();
     targets[0][joint] = step;
     let leg = robot.leg(LegId::L1);
-    let body = sim.state().pose.transform();
+    let body = sim.state().pose().transform();
     let mount = body * leg.mount;
     let mut out = Vec::new();
     for _ in 0..(seconds / sim.dt_s()).round() as usize {
@@ -445,7 +437,7 @@ fn a_rolled_drop_lands_on_the_low_side_first_then_settles_level() {
     for k in 0..2500 {
         let s = sim.step(&q).unwrap();
         if k >= 2000 {
-            settled.push(s.pose.position);
+            settled.push(s.position);
         }
         for (t, &c) in touch.iter_mut().zip(&s.in_contact) {
             if t.is_nan() && c {
@@ -469,9 +461,9 @@ fn a_rolled_drop_lands_on_the_low_side_first_then_settles_level() {
     }
     assert!(s.in_contact.iter().filter(|&&c| c).count() >= 4);
     assert!(
-        s.pose.roll.abs() < 0.02 && s.pose.pitch.abs() < 0.02,
+        s.pose().roll.abs() < 0.02 && s.pose().pitch.abs() < 0.02,
         "{:?}",
-        s.pose
+        s.pose()
     );
     // At rest: over the last half second the body moves under 2.5 mm and its height varies by
     // under 2 mm (the contacts' load shuffling).
@@ -500,9 +492,9 @@ fn extending_one_leg_lifts_that_side() {
     let pivot_y = robot.normal_foot(LegId::R2).y;
     let geometric = (0.02 / (l2.y - pivot_y)).atan();
     assert!(
-        s.pose.roll > 0.5 * geometric && s.pose.roll < 2.0 * geometric,
+        s.pose().roll > 0.5 * geometric && s.pose().roll < 2.0 * geometric,
         "roll {} vs {geometric}",
-        s.pose.roll
+        s.pose().roll
     );
     assert!(!s.in_contact[LegId::L1.index()] && !s.in_contact[LegId::L3.index()]);
     assert!(s.foot_forces[LegId::L2.index()].z > 0.3 * robot.total_mass() * GRAVITY);
@@ -536,8 +528,8 @@ fn a_robot_on_a_stair_tread_rests_at_the_treads_height() {
     let mut sim = RapierModel::new(robot, p, &terrain, pose, q).unwrap();
     let s = sim.run_for(&q, 0.5).unwrap();
     assert!(
-        (s.pose.position.z - 0.11 - rest).abs() < 0.002,
+        (s.position.z - 0.11 - rest).abs() < 0.002,
         "{}",
-        s.pose.position.z
+        s.position.z
     );
 }
