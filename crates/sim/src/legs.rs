@@ -11,7 +11,7 @@
 //! The legs are data-parallel: every quantity is stored for the six legs side by side
 //! ([`crate::lanes`]) and every operation works on all six at once.
 
-use nalgebra::Matrix3;
+use nalgebra::{Matrix3, Vector3};
 
 use hexapod_kinematics::{FrameMotion, LegModel};
 
@@ -44,13 +44,12 @@ struct LinkLanes {
     inertia: Mat3s,
 }
 
-/// The legs' kinematics at the current joint angles and rates, body frame: each link's
-/// rotation (body ← link; its third column is the joint axis), origin (on the joint axis),
-/// centre of mass and inertia about it (body axes); the foot point and its velocity relative
-/// to the body.
+/// The legs' kinematics at the current joint angles and rates, body frame: each link's joint
+/// axis (the third column of body ← link), origin (on the joint axis), centre of mass and
+/// inertia about it (body axes); the foot point and its velocity relative to the body.
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct LegsKinematics {
-    rot: [Mat3s; 3],
+    axis: [Vec3s; 3],
     origin: [Vec3s; 3],
     pub com: [Vec3s; 3],
     pub inertia: [Mat3s; 3],
@@ -68,6 +67,15 @@ pub(crate) struct LegsWrench {
     pub torque: Vec3s,
     /// Proper acceleration (`a − g`) of each link's centre of mass, body frame.
     pub com_accel: [Vec3s; 3],
+}
+
+/// What the ZMP needs of the links, summed over them, body frame: `Σ m a`, `Σ m c aᵀ` and
+/// `Σ m c cᵀ` (a the proper acceleration of the centre of mass c), the matrices by columns.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct LinkMoments {
+    pub mass_accel: Vector3<f64>,
+    pub com_mass_accel: Matrix3<f64>,
+    pub second_moment: Matrix3<f64>,
 }
 
 impl Legs {
@@ -95,6 +103,7 @@ impl Legs {
     }
 
     /// Masses of the links of one joint, per leg.
+    #[cfg(test)]
     pub fn mass(&self, link: usize) -> &Lanes {
         &self.links[link].mass
     }
@@ -108,16 +117,15 @@ impl Legs {
     pub fn kinematics(&self, q: &[[f64; 3]; N], qd: &[[f64; 3]; N], out: &mut LegsKinematics) {
         // Legs s .. s + W at a time.
         for s in (0..N).step_by(W) {
-            let mut sin = [Lanes::<W>::default(); 3];
-            let mut cos = [Lanes::<W>::default(); 3];
-            let mut rate = [Lanes::<W>::default(); 3];
-            for l in 0..W {
-                for k in 0..3 {
-                    let theta = q[s + l][k] + self.links[k].theta_offset.0[s + l];
-                    (sin[k].0[l], cos[k].0[l]) = theta.sin_cos();
-                    rate[k].0[l] = qd[s + l][k];
-                }
-            }
+            let theta: [Lanes<W>; 3] = std::array::from_fn(|k| {
+                Lanes(std::array::from_fn(|l| q[s + l][k])) + self.links[k].theta_offset.chunk(s)
+            });
+            let rate: [Lanes<W>; 3] =
+                std::array::from_fn(|k| Lanes(std::array::from_fn(|l| qd[s + l][k])));
+            let (sin0, cos0) = theta[0].sin_cos();
+            let (sin1, cos1) = theta[1].sin_cos();
+            let (sin2, cos2) = theta[2].sin_cos();
+            let (sin, cos) = ([sin0, sin1, sin2], [cos0, cos1, cos2]);
             let [mut c0, mut c1, mut c2] = self.mount_rot.chunk::<W>(s).0;
             let mut origin = self.mount_pos.chunk::<W>(s);
             let mut axes = [Vec3s::<W>::default(); 3];
@@ -131,7 +139,7 @@ impl Legs {
                 let y = b1 * cos[k] - c0 * sin[k];
                 origin += c0 * c.a.chunk(s) + z * c.d.chunk(s);
                 let rot = Mat3s([x, y, z]);
-                out.rot[k].set_chunk(s, &rot);
+                out.axis[k].set_chunk(s, &z);
                 out.origin[k].set_chunk(s, &origin);
                 out.com[k].set_chunk(s, &(origin + rot.mul_vec(&c.com.chunk(s))));
                 out.inertia[k].set_chunk(s, &rot.similarity(&c.inertia.chunk(s)));
@@ -176,7 +184,7 @@ impl LegsKinematics {
                 let rate = Lanes::<W>(std::array::from_fn(|l| qd[s + l][k]));
                 let rate_dot = Lanes::<W>(std::array::from_fn(|l| qdd[s + l][k]));
                 let origin = self.origin[k].chunk::<W>(s);
-                let axis = self.rot[k].0[2].chunk::<W>(s);
+                let axis = self.axis[k].chunk::<W>(s);
                 let p = origin - prev_origin;
                 accel += omega_dot.cross(&p) + omega.cross(&omega.cross(&p));
                 let spin = axis * rate;
@@ -202,7 +210,7 @@ impl LegsKinematics {
                     + n_next
                     + (self.com[k].chunk::<W>(s) - origin).cross(&force[k])
                     + (next_origin - origin).cross(&f_next);
-                out.torques[k].set_chunk(s, &n.dot(&self.rot[k].0[2].chunk::<W>(s)));
+                out.torques[k].set_chunk(s, &n.dot(&self.axis[k].chunk::<W>(s)));
                 f_next = f;
                 n_next = n;
                 next_origin = origin;
@@ -212,6 +220,39 @@ impl LegsKinematics {
             out.force.set_chunk(s, &-f_next);
             out.torque
                 .set_chunk(s, &-(n_next + next_origin.cross(&f_next)));
+        }
+    }
+
+    /// The links' moments for the ZMP, from their centres of mass and the accelerations of the
+    /// last [`LegsKinematics::dynamics`].
+    pub fn link_moments(&self, legs: &Legs, wrench: &LegsWrench) -> LinkMoments {
+        let mut mass_accel = Vec3s::<N>::default();
+        let mut com_mass_accel = Mat3s::<N>::default();
+        let mut second_moment = Mat3s::<N>::default();
+        for s in (0..N).step_by(W) {
+            let mass: [Lanes<W>; 3] = std::array::from_fn(|k| legs.links[k].mass.chunk(s));
+            let com: [Vec3s<W>; 3] = std::array::from_fn(|k| self.com[k].chunk(s));
+            let ma =
+                std::array::from_fn::<_, 3, _>(|k| wrench.com_accel[k].chunk::<W>(s) * mass[k]);
+            mass_accel.set_chunk(s, &(ma[0] + ma[1] + ma[2]));
+            // Column by column, so that only two columns' sums are live at a time.
+            for j in 0..3 {
+                let pick = |v: &Vec3s<W>| [v.x, v.y, v.z][j];
+                let (mut cma, mut cc) = (Vec3s::<W>::default(), Vec3s::<W>::default());
+                for k in 0..3 {
+                    cma += com[k] * pick(&ma[k]);
+                    cc += com[k] * (pick(&com[k]) * mass[k]);
+                }
+                com_mass_accel.0[j].set_chunk(s, &cma);
+                second_moment.0[j].set_chunk(s, &cc);
+            }
+        }
+        let columns =
+            |m: &Mat3s| Matrix3::from_columns(&[m.0[0].sum(), m.0[1].sum(), m.0[2].sum()]);
+        LinkMoments {
+            mass_accel: mass_accel.sum(),
+            com_mass_accel: columns(&com_mass_accel),
+            second_moment: columns(&second_moment),
         }
     }
 
@@ -262,7 +303,11 @@ impl LegsKinematics {
         SpatialInertia {
             mass: mass.sum(),
             moment: moment.sum(),
-            inertia: Matrix3::from_columns(&inertia.0.map(|c| c.sum())),
+            inertia: Matrix3::from_columns(&[
+                inertia.0[0].sum(),
+                inertia.0[1].sum(),
+                inertia.0[2].sum(),
+            ]),
         }
     }
 }

@@ -46,5 +46,5 @@ pub use model::{AnyModel, Dynamics, ModelKind};
 pub use rapier::{JointKind, RapierModel, RapierParams};
 pub use render::{RenderOptions, Renderer};
 pub use robot::SimulatedRobot;
-pub use servo::{ServoParams, ServoState};
+pub use servo::{ServoParams, ServoState, ServoStep};
 pub use thesis::{SimError, SimParams, SimState, ThesisModel};

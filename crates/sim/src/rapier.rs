@@ -526,7 +526,7 @@ impl RapierModel {
             }
         }
         let dt = self.params.dt_s;
-        let sp = self.params.servo;
+        let sp = self.params.servo.at_step(dt);
         // The seed's servo model gives the motor's reference angle and speed; the motor is a
         // stiff spring–damper about them (a servo's compliance), capped at the stall torque.
         let (kp, kd) = (
@@ -538,7 +538,7 @@ impl RapierModel {
                 let j = self.joints[i][k];
                 let limits = self.robot.legs()[i].links[k].limits;
                 let s = &mut self.servos[i][k];
-                s.step(&sp, targets[i][k], limits, self.torques[i][k], dt);
+                s.step(&sp, targets[i][k], limits, self.torques[i][k]);
                 let motor = (s.angle as f32, s.velocity as f32, kp as f32);
                 if motor != j.motor {
                     self.joints[i][k].motor = motor;

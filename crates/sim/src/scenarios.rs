@@ -42,12 +42,13 @@ pub fn single_leg_step(
     let base = FrameMotion::upright_at_rest();
     let n = (duration_s / dt).round() as usize;
     let mut out = Vec::with_capacity(n);
+    let servo = servo.at_step(dt);
     for k in 0..n {
         let q = servos.map(|s| s.angle);
         let qd = servos.map(|s| s.velocity);
         let mut qdd = [0.0; 3];
         for j in 0..3 {
-            qdd[j] = servos[j].step(servo, target[j], model.links[j].limits, torques[j], dt);
+            qdd[j] = servos[j].step(&servo, target[j], model.links[j].limits, torques[j]);
         }
         let d = model.newton_euler(&LegMotion { q, qd, qdd }, &base, &Vector3::zeros());
         torques = d.torques;

@@ -82,6 +82,29 @@ impl ServoState {
     }
 }
 
+/// A servo's parameters at a fixed step, with the step's constants worked out once.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ServoStep {
+    pub params: ServoParams,
+    /// The step T, s, and 1 / T.
+    pub dt: f64,
+    rate: f64,
+    /// Gain of the load filter over one step, T / (τ + T).
+    load_gain: f64,
+}
+
+impl ServoParams {
+    /// These parameters at step `dt` (s).
+    pub fn at_step(&self, dt: f64) -> ServoStep {
+        ServoStep {
+            params: *self,
+            dt,
+            rate: 1.0 / dt,
+            load_gain: dt / (self.load_filter_s.max(0.0) + dt),
+        }
+    }
+}
+
 impl ServoState {
     /// One step of eqs. 7.1–7.9: velocity reference from the angle error, acceleration from
     /// the velocity error, then ω and θ; the reference and the angle are clamped
@@ -89,14 +112,14 @@ impl ServoState {
     /// actually realised over the step, `(ω(k+1) − ω(k)) / T`.
     pub fn step(
         &mut self,
-        p: &ServoParams,
+        s: &ServoStep,
         reference: f64,
         limits: (f64, f64),
         load_torque: f64,
-        dt: f64,
     ) -> f64 {
+        let (p, dt) = (&s.params, s.dt);
         let reference = reference.clamp(limits.0, limits.1);
-        self.load += (load_torque - self.load) * dt / (p.load_filter_s.max(0.0) + dt);
+        self.load += (load_torque - self.load) * s.load_gain;
         let w_max = p.max_speed(self.load);
         // The load limits the speed the servo can reach: the velocity reference is clamped,
         // and the velocity follows it through the velocity loop's lag b.
@@ -115,7 +138,7 @@ impl ServoState {
             th_next = limits.1;
             w_next = w_next.min(0.0);
         }
-        let qdd = (w_next - self.velocity) / dt;
+        let qdd = (w_next - self.velocity) * s.rate;
         self.angle = th_next;
         self.velocity = w_next;
         qdd

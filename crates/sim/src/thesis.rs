@@ -42,7 +42,7 @@ use hexapod_kinematics::{
 use crate::contact::{ContactParams, ContactPhase, FootContact};
 use crate::lanes::{Lanes, Vec3s};
 use crate::legs::{Legs, LegsKinematics, LegsWrench};
-use crate::servo::{ServoParams, ServoState};
+use crate::servo::{ServoParams, ServoState, ServoStep};
 
 /// Simulation parameters: step, gravity, servo and contact models.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -245,6 +245,8 @@ pub struct ThesisModel {
     velocity: Vector3<f64>,
     omega: Vector3<f64>,
     servos: [[ServoState; 3]; 6],
+    /// The servos' parameters at the step.
+    servo: ServoStep,
     /// The legs' kinematic and inertial constants and joint limits, as the step uses them.
     legs: Legs,
     /// Scratch of the legs' pass.
@@ -431,6 +433,7 @@ impl ThesisModel {
             velocity: Vector3::zeros(),
             omega: Vector3::zeros(),
             servos,
+            servo: params.servo.at_step(params.dt_s),
             legs,
             kinematics: LegsKinematics::default(),
             wrench: LegsWrench::default(),
@@ -509,11 +512,10 @@ impl ThesisModel {
                 q[i][j] = servo.angle;
                 qd[i][j] = servo.velocity;
                 qdd[i][j] = servo.step(
-                    &self.params.servo,
+                    &self.servo,
                     targets[i][j],
                     self.limits[i][j],
                     self.torques[i][j],
-                    dt,
                 );
             }
         }
@@ -629,41 +631,47 @@ impl ThesisModel {
             g,
             floor,
         );
-        let (mut moment_x, mut moment_y, mut load) = Default::default();
+        // The links, from their body-frame moments: with p = P + R c and the proper
+        // acceleration R a′ (a′ = a + δa + δω̇ × c), Σ m x (z̈ + g) = Pₓ (R A)_z + (R X Rᵀ)ₓ_z for
+        // A = Σ m a′ and X = Σ m c a′ᵀ, and so on; δω̇ × c enters X through Σ m c cᵀ.
+        let links = self.kinematics.link_moments(&self.legs, &self.wrench);
+        let moment = legs_inertia.moment;
+        let a_sum = links.mass_accel + d_lin * legs_inertia.mass + d_ang.cross(&moment);
+        let second = links.second_moment;
+        let mut x = links.com_mass_accel + moment * d_lin.transpose();
         for k in 0..3 {
-            let com = &self.kinematics.com[k];
-            let m = *self.legs.mass(k);
-            let position = Vec3s::splat(&position0) + com.rotated(&rot);
-            let acc_b =
-                self.wrench.com_accel[k] + Vec3s::splat(&d_lin) + Vec3s::splat(&d_ang).cross(com);
-            let accel = acc_b.rotated(&rot) + Vec3s::splat(&grav_w);
-            let l = m * (accel.z + Lanes::splat(g));
-            let h = position.z - Lanes::splat(floor);
-            moment_x = moment_x + position.x * l - m * h * accel.x;
-            moment_y = moment_y + position.y * l - m * h * accel.y;
-            load = load + l;
-            sums.mass += m.sum();
+            let (k1, k2) = ((k + 1) % 3, (k + 2) % 3);
+            let turn = second.column(k2) * d_ang[k1] - second.column(k1) * d_ang[k2];
+            x.set_column(k, &(x.column(k) + turn));
         }
-        sums.moment_x += Lanes::sum(&moment_x);
-        sums.moment_y += Lanes::sum(&moment_y);
-        sums.load += Lanes::sum(&load);
+        let a_w = rot * a_sum;
+        let x_w = rot * x * rot_t;
+        let h = position0.z - floor;
+        sums.moment_x += position0.x * a_w.z + x_w[(0, 2)] - h * a_w.x - x_w[(2, 0)];
+        sums.moment_y += position0.y * a_w.z + x_w[(1, 2)] - h * a_w.y - x_w[(2, 1)];
+        sums.load += a_w.z;
+        sums.mass += legs_inertia.mass;
         let zmp_point = sums.point(g);
 
-        self.state = SimState {
-            step,
-            time_s,
-            position: self.position,
-            orientation: self.orientation,
-            velocity: self.velocity,
-            angular_velocity: self.omega,
-            joint_angles: self.servos.map(|l| l.map(|s| s.angle)),
-            joint_velocities: self.servos.map(|l| l.map(|s| s.velocity)),
-            joint_torques: self.torques,
-            foot_positions,
-            foot_forces,
-            in_contact,
-            zmp: zmp_point,
-        };
+        // The state in place (it is large for a copy per step).
+        let st = &mut self.state;
+        st.step = step;
+        st.time_s = time_s;
+        st.position = self.position;
+        st.orientation = self.orientation;
+        st.velocity = self.velocity;
+        st.angular_velocity = self.omega;
+        for i in 0..6 {
+            for j in 0..3 {
+                st.joint_angles[i][j] = self.servos[i][j].angle;
+                st.joint_velocities[i][j] = self.servos[i][j].velocity;
+            }
+        }
+        st.joint_torques = self.torques;
+        st.foot_positions = foot_positions;
+        st.foot_forces = foot_forces;
+        st.in_contact = in_contact;
+        st.zmp = zmp_point;
         self.check_divergence()?;
         Ok(&self.state)
     }

@@ -461,12 +461,14 @@ fn same_inputs_give_the_same_bits() {
 /// The reported ZMP against the centre of pressure of the contact forces, `Σ pᵢ Fzᵢ / Σ Fzᵢ`:
 /// for a robot on flat ground the two are the same point (the floor's moment about it is zero),
 /// up to the links' rotational inertia, which the seed's ZMP leaves out, and the feet's
-/// sinkage. Standing: within 0.2 mm; walking the scripted tripod: within a few millimetres RMS.
+/// sinkage. Standing: within 1 µm (measured 3·10⁻¹⁴ m); walking the scripted tripod, RMS: within
+/// 1.7 mm at 0.5 ms and 5 mm at 2 ms (measured 1.25 and 3.7 mm; leaving the links' angular
+/// acceleration correction out of the ZMP makes the first 2.2 mm).
 #[test]
 fn the_zmp_is_the_centre_of_pressure() {
     let robot = Robot::seed();
     let script = TripodScript::default();
-    for (dt, walking_rms) in [(0.0005, 0.003), (0.002, 0.008)] {
+    for (dt, walking_rms) in [(0.0005, 0.0017), (0.002, 0.005)] {
         // Turned, so that body and world axes differ.
         let q0 = robot.standing_angles().unwrap();
         let pose = BodyPose::new(Vector3::new(0.0, 0.0, robot.standing_height), 2.0, 0.0, 0.0);
@@ -482,7 +484,7 @@ fn the_zmp_is_the_centre_of_pressure() {
             (moment.xy() / load - s.zmp.unwrap()).norm()
         };
         let standing = offset(sim.run(&q0, 1.0).unwrap());
-        assert!(standing < 2e-4, "dt {dt}: standing, {standing} m");
+        assert!(standing < 1e-6, "dt {dt}: standing, {standing} m");
         let (mut sum, mut n) = (0.0, 0);
         for k in 0..(4.0 / dt) as usize {
             let s = sim
