@@ -114,14 +114,12 @@ impl Legs {
     /// columns directly: with `b₁ = cos α c₁ + sin α c₂` and `z = cos α c₂ − sin α c₁` the
     /// child's columns are `(cos θ c₀ + sin θ b₁, cos θ b₁ − sin θ c₀, z)` and its origin is
     /// the parent's plus `a c₀ + d z`.
-    pub fn kinematics(&self, q: &[[f64; 3]; N], qd: &[[f64; 3]; N], out: &mut LegsKinematics) {
+    pub fn kinematics(&self, q: &[Lanes; 3], qd: &[Lanes; 3], out: &mut LegsKinematics) {
         // Legs s .. s + W at a time.
         for s in (0..N).step_by(W) {
-            let theta: [Lanes<W>; 3] = std::array::from_fn(|k| {
-                Lanes(std::array::from_fn(|l| q[s + l][k])) + self.links[k].theta_offset.chunk(s)
-            });
-            let rate: [Lanes<W>; 3] =
-                std::array::from_fn(|k| Lanes(std::array::from_fn(|l| qd[s + l][k])));
+            let theta: [Lanes<W>; 3] =
+                std::array::from_fn(|k| q[k].chunk(s) + self.links[k].theta_offset.chunk(s));
+            let rate: [Lanes<W>; 3] = std::array::from_fn(|k| qd[k].chunk(s));
             let (sin0, cos0) = theta[0].sin_cos();
             let (sin1, cos1) = theta[1].sin_cos();
             let (sin2, cos2) = theta[2].sin_cos();
@@ -164,8 +162,8 @@ impl LegsKinematics {
     pub fn dynamics(
         &self,
         legs: &Legs,
-        qd: &[[f64; 3]; N],
-        qdd: &[[f64; 3]; N],
+        qd: &[Lanes; 3],
+        qdd: &[Lanes; 3],
         body: &FrameMotion,
         foot_force: &Vec3s,
         out: &mut LegsWrench,
@@ -181,8 +179,8 @@ impl LegsKinematics {
             let mut force = [Vec3s::<W>::default(); 3];
             let mut moment = [Vec3s::<W>::default(); 3];
             for k in 0..3 {
-                let rate = Lanes::<W>(std::array::from_fn(|l| qd[s + l][k]));
-                let rate_dot = Lanes::<W>(std::array::from_fn(|l| qdd[s + l][k]));
+                let rate = qd[k].chunk::<W>(s);
+                let rate_dot = qdd[k].chunk::<W>(s);
                 let origin = self.origin[k].chunk::<W>(s);
                 let axis = self.axis[k].chunk::<W>(s);
                 let p = origin - prev_origin;
@@ -350,9 +348,13 @@ mod tests {
                 foot_force.set(n, &f);
             }
             let mut kin = LegsKinematics::default();
-            legs.kinematics(&q, &qd, &mut kin);
+            let by_joint = |a: &[[f64; 3]; 6]| -> [Lanes; 3] {
+                std::array::from_fn(|j| Lanes(std::array::from_fn(|i| a[i][j])))
+            };
+            legs.kinematics(&by_joint(&q), &by_joint(&qd), &mut kin);
             let mut w = LegsWrench::default();
-            kin.dynamics(&legs, &qd, &qdd, &body, &foot_force, &mut w);
+            let (qd_l, qdd_l) = (by_joint(&qd), by_joint(&qdd));
+            kin.dynamics(&legs, &qd_l, &qdd_l, &body, &foot_force, &mut w);
 
             for (n, leg) in robot.legs().iter().enumerate() {
                 let reference = robot.leg_dynamics(

@@ -2,6 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::lanes::Lanes;
+
 /// Parameters of one servo (Hitec HS-645MG, fitted in §7.1.3 and App. F).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -117,30 +119,93 @@ impl ServoState {
         limits: (f64, f64),
         load_torque: f64,
     ) -> f64 {
-        let (p, dt) = (&s.params, s.dt);
-        let reference = reference.clamp(limits.0, limits.1);
-        self.load += (load_torque - self.load) * s.load_gain;
-        let w_max = p.max_speed(self.load);
+        let qdd;
+        (self.angle, self.velocity, self.load, qdd) = s.law(
+            self.angle,
+            self.velocity,
+            self.load,
+            reference,
+            limits,
+            load_torque,
+        );
+        qdd
+    }
+}
+
+impl ServoStep {
+    /// [`ServoState::step`] for `W` servos side by side (the same law lane by lane, so the same
+    /// bits): angles, velocities and filtered loads in place, the accelerations returned.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    pub(crate) fn step_lanes<const W: usize>(
+        &self,
+        angle: &mut Lanes<W>,
+        velocity: &mut Lanes<W>,
+        load: &mut Lanes<W>,
+        reference: &Lanes<W>,
+        (lo, hi): (&Lanes<W>, &Lanes<W>),
+        load_torque: &Lanes<W>,
+    ) -> Lanes<W> {
+        let mut qdd = Lanes::<W>::default();
+        for i in 0..W {
+            (angle.0[i], velocity.0[i], load.0[i], qdd.0[i]) = self.law(
+                angle.0[i],
+                velocity.0[i],
+                load.0[i],
+                reference.0[i],
+                (lo.0[i], hi.0[i]),
+                load_torque.0[i],
+            );
+        }
+        qdd
+    }
+
+    /// The servo law: (angle, velocity, load) at k → at k + 1, and the acceleration. Written
+    /// without branches (clamps and limit stops are selections) so that lanes vectorize.
+    #[inline(always)]
+    fn law(
+        &self,
+        angle: f64,
+        velocity: f64,
+        load: f64,
+        reference: f64,
+        (lo, hi): (f64, f64),
+        load_torque: f64,
+    ) -> (f64, f64, f64, f64) {
+        let (p, dt) = (&self.params, self.dt);
+        let clamp = |x: f64, lo: f64, hi: f64| {
+            let x = if x < lo { lo } else { x };
+            if x > hi { hi } else { x }
+        };
+        let reference = clamp(reference, lo, hi);
+        let load = load + (load_torque - load) * self.load_gain;
+        let w_max = p.max_speed(load);
         // The load limits the speed the servo can reach: the velocity reference is clamped,
         // and the velocity follows it through the velocity loop's lag b.
-        let omega_ref = (p.c * (reference - self.angle)).clamp(-w_max, w_max);
-        let omega_dot = p.b * (omega_ref - self.velocity);
-        let mut w_next = self.velocity + dt * omega_dot;
+        let omega_ref = clamp(p.c * (reference - angle), -w_max, w_max);
+        let omega_dot = p.b * (omega_ref - velocity);
+        let w_next = velocity + dt * omega_dot;
         // Semi-implicit Euler (θ from the new ω) rather than eq. 7.6's explicit θ(k) + T ω(k):
         // the body is integrated the same way, so the joint and body accelerations of a step
         // are the ones its positions show, and momentum balances exactly (the two differ by
         // T ω̇, 0.05 % of a typical stroke at T = 0.5 ms).
-        let mut th_next = self.angle + dt * w_next;
-        if th_next <= limits.0 {
-            th_next = limits.0;
-            w_next = w_next.max(0.0);
-        } else if th_next >= limits.1 {
-            th_next = limits.1;
-            w_next = w_next.min(0.0);
-        }
-        let qdd = (w_next - self.velocity) * s.rate;
-        self.angle = th_next;
-        self.velocity = w_next;
-        qdd
+        let th_next = angle + dt * w_next;
+        // At a stop the angle holds and the velocity cannot push further into it.
+        let (below, above) = (th_next <= lo, th_next >= hi);
+        let th = if below {
+            lo
+        } else if above {
+            hi
+        } else {
+            th_next
+        };
+        let w = if below {
+            if w_next < 0.0 { 0.0 } else { w_next }
+        } else if above {
+            if w_next > 0.0 { 0.0 } else { w_next }
+        } else {
+            w_next
+        };
+        (th, w, load, (w - velocity) * self.rate)
     }
 }

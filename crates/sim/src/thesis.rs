@@ -42,7 +42,7 @@ use hexapod_kinematics::{
 use crate::contact::{ContactParams, ContactPhase, FootContact};
 use crate::lanes::{Lanes, Vec3s};
 use crate::legs::{Legs, LegsKinematics, LegsWrench};
-use crate::servo::{ServoParams, ServoState, ServoStep};
+use crate::servo::{ServoParams, ServoStep};
 
 /// Simulation parameters: step, gravity, servo and contact models.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -244,7 +244,11 @@ pub struct ThesisModel {
     orientation: UnitQuaternion<f64>,
     velocity: Vector3<f64>,
     omega: Vector3<f64>,
-    servos: [[ServoState; 3]; 6],
+    /// The servos by joint (coxa, femur, tibia), the six legs side by side: angles, velocities
+    /// and filtered loads.
+    angle: [Lanes; 3],
+    rate: [Lanes; 3],
+    load: [Lanes; 3],
     /// The servos' parameters at the step.
     servo: ServoStep,
     /// The legs' kinematic and inertial constants and joint limits, as the step uses them.
@@ -252,12 +256,11 @@ pub struct ThesisModel {
     /// Scratch of the legs' pass.
     kinematics: LegsKinematics,
     wrench: LegsWrench,
-    limits: [[(f64, f64); 3]; 6],
+    limits: [(Lanes, Lanes); 3],
     total_mass: f64,
     /// The body's inertia about its origin (body axes).
     body_inertia_origin: Matrix3<f64>,
     feet: [FootContact; 6],
-    torques: JointAngles,
     /// Proper acceleration `[a − g; ω̇]` of the body origin, body frame, of the last step.
     accel: Vector6<f64>,
     state: SimState,
@@ -413,7 +416,10 @@ impl ThesisModel {
                 return Err(SimError::InvalidTarget { leg: l });
             }
         }
-        let servos = joints.map(|leg| leg.map(ServoState::at));
+        let by_joint = |f: &dyn Fn(usize, usize) -> f64| -> [Lanes; 3] {
+            std::array::from_fn(|j| Lanes(std::array::from_fn(|i| f(i, j))))
+        };
+        let angle = by_joint(&|i, j| joints[i][j]);
         let orientation = UnitQuaternion::from_rotation_matrix(&pose.rotation());
         let g = Vector3::new(0.0, 0.0, params.gravity_m_s2);
         let mut accel = Vector6::zeros();
@@ -421,7 +427,12 @@ impl ThesisModel {
             .fixed_rows_mut::<3>(0)
             .copy_from(&(orientation.inverse() * g));
         let legs = Legs::new(robot.legs());
-        let limits = robot.legs().each_ref().map(|l| l.links.map(|k| k.limits));
+        let links = |i: usize, j: usize| robot.legs()[i].links[j].limits;
+        let (lo, hi) = (
+            by_joint(&|i, j| links(i, j).0),
+            by_joint(&|i, j| links(i, j).1),
+        );
+        let limits = [0, 1, 2].map(|j| (lo[j], hi[j]));
         let total_mass = robot.total_mass();
         let b = &robot.body;
         let body_inertia_origin = b.inertia - skew(&b.com) * skew(&b.com) * b.mass;
@@ -432,7 +443,9 @@ impl ThesisModel {
             orientation,
             velocity: Vector3::zeros(),
             omega: Vector3::zeros(),
-            servos,
+            angle,
+            rate: [Lanes::default(); 3],
+            load: [Lanes::default(); 3],
             servo: params.servo.at_step(params.dt_s),
             legs,
             kinematics: LegsKinematics::default(),
@@ -441,7 +454,6 @@ impl ThesisModel {
             total_mass,
             body_inertia_origin,
             feet: [FootContact::default(); 6],
-            torques: [[0.0; 3]; 6],
             accel,
             state: SimState::at_rest(pose, joints),
         };
@@ -503,21 +515,22 @@ impl ThesisModel {
 
         // Servo step k → k+1; the realised acceleration drives this step's dynamics, on the
         // kinematics of the angles and rates at k.
-        let mut q = [[0.0; 3]; 6];
-        let mut qd = [[0.0; 3]; 6];
-        let mut qdd = [[0.0; 3]; 6];
-        for i in 0..6 {
-            for j in 0..3 {
-                let servo = &mut self.servos[i][j];
-                q[i][j] = servo.angle;
-                qd[i][j] = servo.velocity;
-                qdd[i][j] = servo.step(
-                    &self.servo,
-                    targets[i][j],
-                    self.limits[i][j],
-                    self.torques[i][j],
-                );
+        let (q, qd) = (self.angle, self.rate);
+        let mut qdd = [Lanes::default(); 3];
+        for (j, qdd) in qdd.iter_mut().enumerate() {
+            let mut reference = Lanes::default();
+            for (r, t) in reference.0.iter_mut().zip(targets) {
+                *r = t[j];
             }
+            let (lo, hi) = &self.limits[j];
+            *qdd = self.servo.step_lanes(
+                &mut self.angle[j],
+                &mut self.rate[j],
+                &mut self.load[j],
+                &reference,
+                (lo, hi),
+                &self.wrench.torques[j],
+            );
         }
         let kin = &mut self.kinematics;
         self.legs.kinematics(&q, &qd, kin);
@@ -565,9 +578,6 @@ impl ThesisModel {
         let legs_inertia = kin.inertia(&self.legs);
         wrench.fixed_rows_mut::<3>(0).copy_from(&d.force.sum());
         wrench.fixed_rows_mut::<3>(3).copy_from(&d.torque.sum());
-        for i in 0..6 {
-            self.torques[i] = [d.torques[0].0[i], d.torques[1].0[i], d.torques[2].0[i]];
-        }
 
         // The legs' inertia enters with their reaction at the old acceleration.
         let legs_reaction = legs_inertia.apply(&self.accel);
@@ -663,11 +673,11 @@ impl ThesisModel {
         st.angular_velocity = self.omega;
         for i in 0..6 {
             for j in 0..3 {
-                st.joint_angles[i][j] = self.servos[i][j].angle;
-                st.joint_velocities[i][j] = self.servos[i][j].velocity;
+                st.joint_angles[i][j] = self.angle[j].0[i];
+                st.joint_velocities[i][j] = self.rate[j].0[i];
+                st.joint_torques[i][j] = self.wrench.torques[j].0[i];
             }
         }
-        st.joint_torques = self.torques;
         st.foot_positions = foot_positions;
         st.foot_forces = foot_forces;
         st.in_contact = in_contact;
