@@ -209,33 +209,52 @@ pub fn optimize(
     let mut best = f64::INFINITY;
     let mut done = 0;
     let mut iterations = 0;
+    // Two starts: the seed's initial guess and the seed's own optimum (where it has as many
+    // knots). The cost is rough — the stability penalty is a step function of the knots and a
+    // walk's contacts make the rest bumpy — so a simplex can settle in a poor hollow; the better
+    // of two descents depends much less on where one of them happened to land.
+    let seed = SwingProfile::default().heights;
+    let starts: Vec<&Vec<f64>> = if seed.len() == n {
+        vec![&start, &seed]
+    } else {
+        vec![&start]
+    };
     let mut m: Option<Minimum> = None;
-    // The stability penalty makes the cost a step function of the knots, where a simplex can
-    // settle on a ledge; restart from the best point with a fresh simplex while that still
-    // improves and evaluations remain.
-    while done < max_evals {
-        nm.max_evals = max_evals - done;
-        let from = m.as_ref().map_or(&start, |m| &m.x).clone();
-        let run = nm.minimize_batch(
-            |xs: &[Vec<f64>], out: &mut Vec<f64>| {
-                let costs: Vec<f64> = xs.par_iter().map(cost).collect();
-                best = costs.iter().copied().fold(best, f64::min);
-                out.extend(costs);
-                done += xs.len();
-                progress(done, best);
-            },
-            &from,
-            speculate,
-        );
-        iterations += run.iterations;
-        if m.as_ref().is_some_and(|prev| run.f >= prev.f - nm.f_tol) {
-            break;
+    for (i, from) in starts.iter().enumerate() {
+        // This start's share of the evaluations.
+        let budget = done + (max_evals - done) / (starts.len() - i);
+        let mut here: Option<Minimum> = None;
+        // The step-function cost lets a simplex stall on a ledge; restart from the best point
+        // with a fresh simplex while that still improves and evaluations remain.
+        while done < budget {
+            nm.max_evals = budget - done;
+            let x0 = here.as_ref().map_or(*from, |m| &m.x).clone();
+            let run = nm.minimize_batch(
+                |xs: &[Vec<f64>], out: &mut Vec<f64>| {
+                    let costs: Vec<f64> = xs.par_iter().map(cost).collect();
+                    best = costs.iter().copied().fold(best, f64::min);
+                    out.extend(costs);
+                    done += xs.len();
+                    progress(done, best);
+                },
+                &x0,
+                speculate,
+            );
+            iterations += run.iterations;
+            if here.as_ref().is_some_and(|prev| run.f >= prev.f - nm.f_tol) {
+                break;
+            }
+            here = Some(run);
         }
-        m = Some(run);
+        if let Some(h) = here
+            && m.as_ref().is_none_or(|b| h.f < b.f)
+        {
+            m = Some(h);
+        }
     }
     let m = m.expect("at least one run of the optimizer");
     let optimized = measure(robot, gait, &m.x, walk).map_err(|e| e.during("the optimized walk"))?;
-    let seed_heights = SwingProfile::default().heights;
+    let seed_heights = seed;
     let seed =
         measure(robot, gait, &seed_heights, walk).map_err(|e| e.during("the seed's profile"))?;
     Ok(Report {
