@@ -175,8 +175,11 @@ fn reachable_radius(robot: &Robot, leg: usize, normal: &Vector2<f64>, height: f6
     0.8 * nearest
 }
 
-/// The six AEP and PEP points of a command (body frame x, y, m).
-pub fn extremes(normal: &[Vector2<f64>; 6], cmd: &GaitCommand) -> [[Vector2<f64>; 2]; 6] {
+/// Each leg's AEP and PEP (body frame x, y, m).
+pub type Extremes = [[Vector2<f64>; 2]; 6];
+
+/// The six AEP and PEP points of a command.
+pub fn extremes(normal: &[Vector2<f64>; 6], cmd: &GaitCommand) -> Extremes {
     let d = Vector2::new(cmd.direction.cos(), cmd.direction.sin()) * (cmd.step_length / 2.0);
     let (ra, rp) = (
         Rotation2::new(cmd.rotation / 2.0),

@@ -20,7 +20,9 @@ use hexapod_kinematics::nalgebra::{Rotation2, Vector2, Vector3};
 use hexapod_kinematics::{BodyPose, GaitCommand, JointAngles, LegId, Robot, SupportPolygon};
 use serde::{Deserialize, Serialize};
 
-use crate::constraints::{ConstraintError, Constraints, LegGeometry, Limits, Solver, extremes};
+use crate::constraints::{
+    ConstraintError, Constraints, Extremes, LegGeometry, Limits, Solver, extremes,
+};
 use crate::pattern::{Pattern, PatternError};
 use crate::posture::{BodyOffset, PostureConfig, PostureReport, Stance, scale_to_feasible, solve};
 use crate::trajectory::{ProfileError, SwingCurve, SwingProfile, hermite};
@@ -262,14 +264,17 @@ pub struct Generator {
     phase: f64,
     lift: [Vector3<f64>; 6],
     lift_s: [f64; 6],
+    /// The swing profile's height at `lift_s`.
+    lift_height: [f64; 6],
     posture: PostureConfig,
     /// The user's body offset request, and the feasible offset the body moves towards.
     body_request: BodyOffset,
     body_target: BodyOffset,
     leg_lift: Option<Lift>,
     pending_pattern: Option<Pattern>,
-    /// The last resolution, reused while the ramped command stays the same (steady walking).
-    resolved: Option<(GaitCommand, Limits)>,
+    /// The last resolution and its extreme positions, reused while the ramped command stays the
+    /// same (steady walking).
+    resolved: Option<(GaitCommand, Limits, Extremes)>,
     out: GaitOutput,
 }
 
@@ -290,11 +295,13 @@ impl Generator {
         let joints = robot
             .ik_body(&feet)
             .map_err(|e| GaitError::Standing(e.to_string()))?;
+        let swing = SwingCurve::new(cfg.swing.clone());
         Ok(Self {
             geometry,
             pattern,
             period: cfg.period_s,
-            swing: SwingCurve::new(cfg.swing.clone()),
+            lift_height: [swing.height(0.0); 6],
+            swing,
             max_foot_speed: cfg.max_foot_speed_m_s,
             max_joint_speed: cfg.max_joint_speed_rad_s,
             max_step_change: cfg.max_step_change_m_per_s,
@@ -346,6 +353,7 @@ impl Generator {
     pub fn set_swing(&mut self, swing: SwingProfile) -> Result<(), ProfileError> {
         swing.validate()?;
         self.swing = SwingCurve::new(swing);
+        self.lift_height = self.lift_s.map(|s| self.swing.height(s));
         Ok(())
     }
 
@@ -653,18 +661,18 @@ impl Generator {
             },
             rotation,
         };
-        let mut limits = match self.resolved {
-            Some((c, l)) if c == ramped => l,
+        let (mut limits, ext) = match self.resolved {
+            Some((c, l, ext)) if c == ramped => (l, ext),
             _ => {
                 let l = self.geometry.resolve(&ramped, self.solver)?;
-                self.resolved = Some((ramped, l));
-                l
+                let ext = extremes(self.geometry.normal(), &l.granted);
+                self.resolved = Some((ramped, l, ext));
+                (l, ext)
             }
         };
         limits.requested = requested;
         self.current = limits.granted;
         let g = limits.granted;
-        let ext = extremes(self.geometry.normal(), &g);
         let height = self.geometry.height();
         let normal = *self.geometry.normal();
         let at_rest = g.step_length == 0.0 && g.rotation == 0.0;
@@ -719,6 +727,10 @@ impl Generator {
         o.body_turned = g.rotation * dt / stance_s;
         let omega = g.rotation / stance_s;
         let max_move = self.max_foot_speed * dt;
+        // Each leg's target, the step towards it capped in Cartesian space, then the six
+        // first tries of the inverse kinematics at once.
+        let mut steps = [Vector3::zeros(); 6];
+        let mut swings = [false; 6];
         for leg in 0..6 {
             let p = self.pattern.leg_phase(leg, next);
             let foot = o.feet[leg];
@@ -730,6 +742,7 @@ impl Generator {
                 if !o.swinging[leg] {
                     self.lift[leg] = foot;
                     self.lift_s[leg] = s;
+                    self.lift_height[leg] = self.swing.height(s);
                 }
                 // Progress from where this swing began (mid-swing at start-up included).
                 let s0 = self.lift_s[leg];
@@ -748,28 +761,39 @@ impl Generator {
                 let xy = hermite(u, lift, ext[leg][0], ground(lift), ground(ext[leg][0]));
                 // A swing that began mid-profile (at start-up) began on the ground: fade the
                 // difference out over the swing.
-                let lift_h = self.swing.height(s0) * (1.0 - u);
+                let lift_h = self.lift_height[leg] * (1.0 - u);
                 let z = -height + (self.swing.height(s) - lift_h).max(0.0);
                 Vector3::new(xy.x, xy.y, z)
             } else {
                 let xy = turn * (foot.xy() - d);
                 Vector3::new(xy.x, xy.y, -height)
             };
-            // Cap the displacement: no jump the servos cannot follow, in Cartesian space and
-            // then joint by joint (scaling the step back until every joint is within limit).
             let delta = target - foot;
             let n = delta.norm();
-            let mut step = if n > max_move {
+            steps[leg] = if n > max_move {
                 delta * (max_move / n)
             } else {
                 delta
             };
-            let model = self.geometry.robot().leg(LegId::ALL[leg]);
+            swings[leg] = swinging;
+        }
+        let tries: [Vector3<f64>; 6] =
+            std::array::from_fn(|leg| to_body * (o.feet[leg] + steps[leg] - body.translation));
+        let mut first = robot.ik_body_each(&tries).map(Some);
+        for leg in 0..6 {
+            let foot = o.feet[leg];
+            let mut step = steps[leg];
+            // No jump the servos cannot follow, joint by joint: the step is scaled back until
+            // every joint is within its limit.
+            let model = robot.leg(LegId::ALL[leg]);
             let q0 = o.joints[leg];
             let max_dq = self.max_joint_speed * dt;
             let mut solved = None;
             for _ in 0..8 {
-                match model.ik_body(&(to_body * (foot + step - body.translation))) {
+                let ik = first[leg].take().unwrap_or_else(|| {
+                    model.ik_body(&(to_body * (foot + step - body.translation)))
+                });
+                match ik {
                     Ok(q) => {
                         let worst = (0..3).map(|j| (q[j] - q0[j]).abs()).fold(0.0, f64::max);
                         if worst <= max_dq * (1.0 + 1e-9) {
@@ -790,7 +814,7 @@ impl Generator {
                 }
                 None => o.held[leg] = true,
             }
-            o.swinging[leg] = swinging;
+            o.swinging[leg] = swings[leg];
         }
         self.phase = next;
         o.phase = next;

@@ -29,6 +29,7 @@ pub mod dynamics;
 pub mod io;
 pub mod leg;
 pub mod model;
+mod six;
 pub mod urdf;
 pub mod zmp;
 

@@ -10,6 +10,7 @@ use nalgebra::{IsometryMatrix3, Matrix3, Point3, Rotation3, Translation3, Vector
 
 use crate::config::{ConfigError, RobotConfig, Validator, build_leg};
 use crate::leg::{Joint, JointAngles, LegAngles, LegId};
+use crate::six::SixLegs;
 
 /// A rigid transform whose rotation is stored as a matrix (cheap to compose and to read).
 pub type Transform = IsometryMatrix3<f64>;
@@ -382,6 +383,8 @@ pub struct Robot {
     legs: [LegModel; 6],
     /// Normal foot positions NP in the body frame, at `z = −standing_height`.
     normal_feet: [Vector3<f64>; 6],
+    /// The legs' constants for the six-at-once inverse kinematics.
+    six: SixLegs,
 }
 
 impl Robot {
@@ -423,6 +426,7 @@ impl Robot {
             body,
             legs: legs.map(|(m, _)| m),
             normal_feet: legs.map(|(_, np)| Vector3::new(np[0], np[1], -standing_height)),
+            six: SixLegs::new(&legs.map(|(m, _)| m)),
         };
         for (i, lc) in cfg.legs.iter().enumerate() {
             if let Ok(id) = lc.id.parse::<LegId>() {
@@ -478,10 +482,21 @@ impl Robot {
     /// Inverse kinematics for all six feet, targets in the body frame.
     pub fn ik_body(&self, feet: &[Vector3<f64>; 6]) -> Result<JointAngles, IkError> {
         let mut q = [[0.0; 3]; 6];
-        for l in LegId::ALL {
-            q[l.index()] = self.leg(l).ik_body(&feet[l.index()])?;
+        for (q, r) in q.iter_mut().zip(self.ik_body_each(feet)) {
+            *q = r?;
         }
         Ok(q)
+    }
+
+    /// Inverse kinematics of each leg for foot targets in the body frame, the six side by
+    /// side ([`LegModel::ik_body`]'s solution to rounding where it has one, its error where
+    /// not).
+    pub fn ik_body_each(&self, feet: &[Vector3<f64>; 6]) -> [Result<LegAngles, IkError>; 6] {
+        let first = self.six.solve(feet);
+        std::array::from_fn(|i| match first[i] {
+            Some(q) => Ok(q),
+            None => self.legs[i].ik_body(&feet[i]),
+        })
     }
 
     /// Inverse kinematics for one foot target given in the world frame.

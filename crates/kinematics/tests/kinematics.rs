@@ -347,3 +347,50 @@ fn leg_odometry_recovers_a_known_body_motion() {
             .is_none()
     );
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(1000))]
+
+    /// The six-at-once inverse kinematics against each leg's own, for foot targets around the
+    /// normal positions out to well beyond the reach (so that some legs fail): the same legs
+    /// solve, to the same angles within 1e-12 rad, and the others fail with the same error.
+    #[test]
+    fn six_legs_at_once_agree_with_each_leg(
+        offsets in prop::array::uniform6((-0.15..0.15f64, -0.15..0.15f64, -0.12..0.12f64)),
+    ) {
+        let r = robot();
+        let feet: [Vector3<f64>; 6] = std::array::from_fn(|i| {
+            let (x, y, z) = offsets[i];
+            r.normal_feet()[i] + Vector3::new(x, y, z)
+        });
+        let each = r.ik_body_each(&feet);
+        for (i, l) in LegId::ALL.iter().enumerate() {
+            match (&each[i], r.leg(*l).ik_body(&feet[i])) {
+                (Ok(a), Ok(b)) => {
+                    for j in 0..3 {
+                        prop_assert!((a[j] - b[j]).abs() < 1e-12, "{l} joint {j}: {} vs {}", a[j], b[j]);
+                    }
+                }
+                (Err(a), Err(b)) => prop_assert_eq!(a, &b),
+                (a, b) => prop_assert!(false, "{l}: {a:?} vs {b:?}"),
+            }
+        }
+    }
+}
+
+/// The six-at-once solution of the standing feet is the standing pose, and a non-finite target
+/// fails only its own leg.
+#[test]
+fn six_legs_at_once_standing_and_bad_targets() {
+    let r = robot();
+    let q = r.ik_body(r.normal_feet()).unwrap();
+    let fk = r.feet_in_body(&q);
+    for i in 0..6 {
+        assert!(close(&fk[i], &r.normal_feet()[i], 1e-12));
+    }
+    let mut feet = *r.normal_feet();
+    feet[2].x = f64::NAN;
+    let each = r.ik_body_each(&feet);
+    assert!(each[2].is_err());
+    assert!(each.iter().enumerate().all(|(i, e)| i == 2 || e.is_ok()));
+}
