@@ -121,3 +121,27 @@ impl SixLegs {
         out
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Robot;
+
+    /// Around the normal positions, within a stride, every leg's first candidate is a solution
+    /// (the lanes answer, not the scalar search), and it is the scalar IK's to 1e-12 rad.
+    #[test]
+    fn the_lanes_solve_the_walking_workspace() {
+        let r = Robot::seed();
+        for (dx, dy, dz) in [(0.0, 0.0, 0.0), (0.03, -0.01, 0.02), (-0.025, 0.02, -0.01)] {
+            let feet = r.normal_feet().map(|p| p + Vector3::new(dx, dy, dz));
+            let q = SixLegs::new(r.legs()).solve(&feet);
+            for (i, q) in q.iter().enumerate() {
+                let q = q.unwrap_or_else(|| panic!("leg {i} at ({dx}, {dy}, {dz}) fell back"));
+                let scalar = r.legs()[i].ik_body(&feet[i]).unwrap();
+                for j in 0..3 {
+                    assert!((q[j] - scalar[j]).abs() < 1e-12, "leg {i} joint {j}");
+                }
+            }
+        }
+    }
+}

@@ -384,9 +384,8 @@ proptest! {
 fn six_legs_at_once_standing_and_bad_targets() {
     let r = robot();
     let q = r.ik_body(r.normal_feet()).unwrap();
-    let fk = r.feet_in_body(&q);
-    for i in 0..6 {
-        assert!(close(&fk[i], &r.normal_feet()[i], 1e-12));
+    for (fk, np) in r.feet_in_body(&q).iter().zip(r.normal_feet()) {
+        assert!(close(fk, np, 1e-12));
     }
     let mut feet = *r.normal_feet();
     feet[2].x = f64::NAN;

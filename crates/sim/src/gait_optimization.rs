@@ -173,8 +173,11 @@ impl std::fmt::Display for Report {
     }
 }
 
-/// Run the optimization from the seed's square wave with as many knots as `gait`'s profile.
-/// `progress(evaluations so far, best cost so far)` is called after every batch.
+/// Run the optimization with as many knots as `gait`'s profile, from the seed's square wave
+/// and (with five knots) from the seed's optimized profile, and keep the better result; each
+/// descent gets half of `max_evals` (a descent always evaluates its first simplex, so a tiny
+/// budget may be exceeded by that). `progress(evaluations so far, best cost so far)` is called
+/// after every batch.
 pub fn optimize(
     robot: &Robot,
     gait: &GaitConfig,
@@ -194,6 +197,8 @@ pub fn optimize(
             .map(|m| m.terms.weighted(&k).total())
             .unwrap_or(f64::INFINITY)
     };
+    // At least one descent runs (a budget of 0 is taken as 1).
+    let max_evals = max_evals.max(1);
     let threads = rayon::current_num_threads();
     let speculate = match threads {
         0 | 1 => 1,
@@ -222,7 +227,7 @@ pub fn optimize(
     let mut m: Option<Minimum> = None;
     for (i, from) in starts.iter().enumerate() {
         // This start's share of the evaluations.
-        let budget = done + (max_evals - done) / (starts.len() - i);
+        let budget = done + max_evals.saturating_sub(done) / (starts.len() - i);
         let mut here: Option<Minimum> = None;
         // The step-function cost lets a simplex stall on a ledge; restart from the best point
         // with a fresh simplex while that still improves and evaluations remain.

@@ -75,8 +75,10 @@ impl<const W: usize> Lanes<W> {
         self.0.iter().sum()
     }
 
-    /// Sine and cosine of each lane, within 2 ulp of the C library's for |x| < 10⁵ (joint
-    /// angles are within a turn): reduction to [−π/4, π/4] by the nearest multiple k of π/2
+    /// Sine and cosine of each lane, within 2 ε · max(|value|, ¼) of the C library's (an
+    /// absolute bound: near a zero of sine or cosine away from the origin the relative error
+    /// grows, the reduction keeping π/2 to 2⁻⁸⁶ only), tested over ±20 rad; joint angles are
+    /// within a turn. The reduction is to [−π/4, π/4] by the nearest multiple k of π/2
     /// (Cody–Waite: π/2 in two parts, the first with 33 significant bits so that k times it is
     /// exact), fdlibm's minimax polynomials for sine and cosine there, and the quadrant k mod 4
     /// applied by swapping and sign bits. Free of branches and calls, so the lanes are computed
@@ -355,10 +357,10 @@ mod tests {
         #[test]
         fn sin_cos_matches_the_c_library(x in prop::array::uniform6(-20.0f64..20.0)) {
             let (s, c) = Lanes(x).sin_cos();
-            for i in 0..6 {
-                let (rs, rc) = x[i].sin_cos();
-                prop_assert!(close(s.0[i], rs), "sin {}: {} vs {}", x[i], s.0[i], rs);
-                prop_assert!(close(c.0[i], rc), "cos {}: {} vs {}", x[i], c.0[i], rc);
+            for (i, xi) in x.iter().enumerate() {
+                let (rs, rc) = xi.sin_cos();
+                prop_assert!(close(s.0[i], rs), "sin {}: {} vs {}", xi, s.0[i], rs);
+                prop_assert!(close(c.0[i], rc), "cos {}: {} vs {}", xi, c.0[i], rc);
             }
         }
     }
@@ -378,10 +380,10 @@ mod tests {
                 -base,
             ];
             let (s, c) = Lanes(x).sin_cos();
-            for i in 0..6 {
-                let (rs, rc) = x[i].sin_cos();
-                assert!(close(s.0[i], rs), "sin {}: {} vs {rs}", x[i], s.0[i]);
-                assert!(close(c.0[i], rc), "cos {}: {} vs {rc}", x[i], c.0[i]);
+            for (i, xi) in x.iter().enumerate() {
+                let (rs, rc) = xi.sin_cos();
+                assert!(close(s.0[i], rs), "sin {xi}: {} vs {rs}", s.0[i]);
+                assert!(close(c.0[i], rc), "cos {xi}: {} vs {rc}", c.0[i]);
             }
         }
         let (s, c) = Lanes([0.0, FRAC_PI_2]).sin_cos();

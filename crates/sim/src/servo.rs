@@ -87,9 +87,9 @@ impl ServoState {
 /// A servo's parameters at a fixed step, with the step's constants worked out once.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ServoStep {
-    pub params: ServoParams,
+    params: ServoParams,
     /// The step T, s, and 1 / T.
-    pub dt: f64,
+    dt: f64,
     rate: f64,
     /// Gain of the load filter over one step, T / (τ + T).
     load_gain: f64,

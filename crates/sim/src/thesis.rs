@@ -625,9 +625,10 @@ impl ThesisModel {
         let grav_w = Vector3::new(0.0, 0.0, -g);
         let d_lin = delta.fixed_rows::<3>(0).into_owned();
         let d_ang = delta.fixed_rows::<3>(3).into_owned();
-        // The ZMP of the body and the 18 links, each at its world position with its world
-        // acceleration; the links' accelerations were found at the old body acceleration and
-        // are corrected by the change, `δa + δω̇ × c`.
+        // The ZMP of the body and the 18 links: the body as a mass point at its world position
+        // with its world acceleration, the links through their body-frame moments below (their
+        // accelerations were found at the old body acceleration and are corrected by the
+        // change, `δa + δω̇ × c`).
         let a_p = new_accel.fixed_rows::<3>(0).into_owned();
         let w_dot = new_accel.fixed_rows::<3>(3).into_owned();
         let floor = self.params.floor_z_m;
