@@ -130,6 +130,11 @@ impl<const W: usize> Lanes<W> {
     }
 }
 
+/// Three lanes by joint (coxa, femur, tibia) from a value per leg and joint.
+pub(crate) fn by_joint(f: impl Fn(usize, usize) -> f64) -> [Lanes; 3] {
+    std::array::from_fn(|j| Lanes(std::array::from_fn(|i| f(i, j))))
+}
+
 /// A vector per leg, by component.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub(crate) struct Vec3s<const W: usize = N> {

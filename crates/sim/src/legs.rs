@@ -348,12 +348,10 @@ mod tests {
                 foot_force.set(n, &f);
             }
             let mut kin = LegsKinematics::default();
-            let by_joint = |a: &[[f64; 3]; 6]| -> [Lanes; 3] {
-                std::array::from_fn(|j| Lanes(std::array::from_fn(|i| a[i][j])))
-            };
-            legs.kinematics(&by_joint(&q), &by_joint(&qd), &mut kin);
+            let lanes = |a: &[[f64; 3]; 6]| crate::lanes::by_joint(|i, j| a[i][j]);
+            legs.kinematics(&lanes(&q), &lanes(&qd), &mut kin);
             let mut w = LegsWrench::default();
-            let (qd_l, qdd_l) = (by_joint(&qd), by_joint(&qdd));
+            let (qd_l, qdd_l) = (lanes(&qd), lanes(&qdd));
             kin.dynamics(&legs, &qd_l, &qdd_l, &body, &foot_force, &mut w);
 
             for (n, leg) in robot.legs().iter().enumerate() {

@@ -40,7 +40,7 @@ use hexapod_kinematics::{
 };
 
 use crate::contact::{ContactParams, ContactPhase, FootContact};
-use crate::lanes::{Lanes, Vec3s};
+use crate::lanes::{Lanes, Vec3s, by_joint};
 use crate::legs::{Legs, LegsKinematics, LegsWrench};
 use crate::servo::{ServoParams, ServoStep};
 
@@ -416,10 +416,7 @@ impl ThesisModel {
                 return Err(SimError::InvalidTarget { leg: l });
             }
         }
-        let by_joint = |f: &dyn Fn(usize, usize) -> f64| -> [Lanes; 3] {
-            std::array::from_fn(|j| Lanes(std::array::from_fn(|i| f(i, j))))
-        };
-        let angle = by_joint(&|i, j| joints[i][j]);
+        let angle = by_joint(|i, j| joints[i][j]);
         let orientation = UnitQuaternion::from_rotation_matrix(&pose.rotation());
         let g = Vector3::new(0.0, 0.0, params.gravity_m_s2);
         let mut accel = Vector6::zeros();
@@ -429,8 +426,8 @@ impl ThesisModel {
         let legs = Legs::new(robot.legs());
         let links = |i: usize, j: usize| robot.legs()[i].links[j].limits;
         let (lo, hi) = (
-            by_joint(&|i, j| links(i, j).0),
-            by_joint(&|i, j| links(i, j).1),
+            by_joint(|i, j| links(i, j).0),
+            by_joint(|i, j| links(i, j).1),
         );
         let limits = [0, 1, 2].map(|j| (lo[j], hi[j]));
         let total_mass = robot.total_mass();
