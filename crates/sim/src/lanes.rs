@@ -287,12 +287,6 @@ impl<const W: usize> Mul<Lanes<W>> for Vec3s<W> {
 pub(crate) struct Mat3s<const W: usize = N>(pub [Vec3s<W>; 3]);
 
 impl<const W: usize> Mat3s<W> {
-    #[cfg(test)]
-    pub fn get(&self, l: usize) -> Matrix3<f64> {
-        let [a, b, c] = &self.0;
-        Matrix3::from_columns(&[a.get(l), b.get(l), c.get(l)])
-    }
-
     #[inline(always)]
     pub fn set(&mut self, l: usize, m: &Matrix3<f64>) {
         for j in 0..3 {
@@ -304,14 +298,6 @@ impl<const W: usize> Mat3s<W> {
     #[inline(always)]
     pub fn chunk<const C: usize>(&self, start: usize) -> Mat3s<C> {
         Mat3s(self.0.each_ref().map(|c| c.chunk(start)))
-    }
-
-    /// Overwrite lanes `start .. start + C`.
-    #[inline(always)]
-    pub fn set_chunk<const C: usize>(&mut self, start: usize, m: &Mat3s<C>) {
-        for (c, v) in self.0.iter_mut().zip(&m.0) {
-            c.set_chunk(start, v);
-        }
     }
 
     /// `M v`.
@@ -331,20 +317,130 @@ impl<const W: usize> Mat3s<W> {
         }
     }
 
-    /// `A B Aᵀ` with `A = self`: a tensor `B` given in the columns' frame, in ours.
+    /// `A B Aᵀ` with `A = self`: a symmetric tensor `B` given in the columns' frame, in ours.
     #[inline(always)]
-    pub fn similarity(&self, b: &Mat3s<W>) -> Mat3s<W> {
-        // C = A B by columns, then column q of C Aᵀ is C times row q of A.
+    pub fn similarity(&self, b: &Sym3s<W>) -> Sym3s<W> {
+        // C = A B by columns, then entry (i, j) of C Aᵀ is row i of C dotted with row j of A,
+        // for the six entries on and above the diagonal only.
         let c = Mat3s([
-            self.mul_vec(&b.0[0]),
-            self.mul_vec(&b.0[1]),
-            self.mul_vec(&b.0[2]),
+            self.mul_vec(&b.column(0)),
+            self.mul_vec(&b.column(1)),
+            self.mul_vec(&b.column(2)),
         ]);
-        Mat3s([
-            c.mul_vec(&self.row(0)),
-            c.mul_vec(&self.row(1)),
-            c.mul_vec(&self.row(2)),
-        ])
+        let (c0, c1, c2) = (c.row(0), c.row(1), c.row(2));
+        let (a0, a1, a2) = (self.row(0), self.row(1), self.row(2));
+        Sym3s {
+            diag: Vec3s {
+                x: c0.dot(&a0),
+                y: c1.dot(&a1),
+                z: c2.dot(&a2),
+            },
+            off: Vec3s {
+                x: c1.dot(&a2),
+                y: c0.dot(&a2),
+                z: c0.dot(&a1),
+            },
+        }
+    }
+}
+
+/// A symmetric 3×3 matrix per leg: its diagonal (xx, yy, zz) and the entries off it
+/// (yz, xz, xy).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct Sym3s<const W: usize = N> {
+    pub diag: Vec3s<W>,
+    pub off: Vec3s<W>,
+}
+
+impl<const W: usize> Sym3s<W> {
+    #[cfg(test)]
+    pub fn get(&self, l: usize) -> Matrix3<f64> {
+        let (d, o) = (self.diag.get(l), self.off.get(l));
+        Matrix3::new(d.x, o.z, o.y, o.z, d.y, o.x, o.y, o.x, d.z)
+    }
+
+    /// From the entries on and above the diagonal of `m`.
+    #[inline(always)]
+    pub fn set(&mut self, l: usize, m: &Matrix3<f64>) {
+        self.diag
+            .set(l, &Vector3::new(m[(0, 0)], m[(1, 1)], m[(2, 2)]));
+        self.off
+            .set(l, &Vector3::new(m[(1, 2)], m[(0, 2)], m[(0, 1)]));
+    }
+
+    /// Lanes `start .. start + C`.
+    #[inline(always)]
+    pub fn chunk<const C: usize>(&self, start: usize) -> Sym3s<C> {
+        Sym3s {
+            diag: self.diag.chunk(start),
+            off: self.off.chunk(start),
+        }
+    }
+
+    /// Overwrite lanes `start .. start + C`.
+    #[inline(always)]
+    pub fn set_chunk<const C: usize>(&mut self, start: usize, m: &Sym3s<C>) {
+        self.diag.set_chunk(start, &m.diag);
+        self.off.set_chunk(start, &m.off);
+    }
+
+    /// Column `j`.
+    #[inline(always)]
+    pub fn column(&self, j: usize) -> Vec3s<W> {
+        let (d, o) = (&self.diag, &self.off);
+        match j {
+            0 => Vec3s {
+                x: d.x,
+                y: o.z,
+                z: o.y,
+            },
+            1 => Vec3s {
+                x: o.z,
+                y: d.y,
+                z: o.x,
+            },
+            _ => Vec3s {
+                x: o.y,
+                y: o.x,
+                z: d.z,
+            },
+        }
+    }
+
+    /// `M v`.
+    #[inline(always)]
+    pub fn mul_vec(&self, v: &Vec3s<W>) -> Vec3s<W> {
+        let (d, o) = (&self.diag, &self.off);
+        Vec3s {
+            x: d.x * v.x + o.z * v.y + o.y * v.z,
+            y: o.z * v.x + d.y * v.y + o.x * v.z,
+            z: o.y * v.x + o.x * v.y + d.z * v.z,
+        }
+    }
+
+    /// The sum over the legs, as a matrix.
+    #[inline(always)]
+    pub fn sum(&self) -> Matrix3<f64> {
+        let (d, o) = (self.diag.sum(), self.off.sum());
+        Matrix3::new(d.x, o.z, o.y, o.z, d.y, o.x, o.y, o.x, d.z)
+    }
+}
+
+impl<const W: usize> Add for Sym3s<W> {
+    type Output = Sym3s<W>;
+    #[inline(always)]
+    fn add(self, o: Sym3s<W>) -> Sym3s<W> {
+        Sym3s {
+            diag: self.diag + o.diag,
+            off: self.off + o.off,
+        }
+    }
+}
+
+impl<const W: usize> AddAssign for Sym3s<W> {
+    #[inline(always)]
+    fn add_assign(&mut self, o: Sym3s<W>) {
+        *self = *self + o;
     }
 }
 

@@ -11,11 +11,11 @@
 //! The legs are data-parallel: every quantity is stored for the six legs side by side
 //! ([`crate::lanes`]) and every operation works on all six at once.
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Matrix3;
 
 use hexapod_kinematics::{FrameMotion, LegModel};
 
-use crate::lanes::{Lanes, Mat3s, N, Vec3s};
+use crate::lanes::{Lanes, Mat3s, N, Sym3s, Vec3s};
 use crate::thesis::SpatialInertia;
 
 /// Legs computed side by side in the long chains of the pass: two, whose vectors fit the CPU's
@@ -41,7 +41,7 @@ struct LinkLanes {
     mass: Lanes,
     /// Centre of mass and inertia about it, link frame.
     com: Vec3s,
-    inertia: Mat3s,
+    inertia: Sym3s,
 }
 
 /// The legs' kinematics at the current joint angles and rates, body frame: each link's joint
@@ -52,7 +52,7 @@ pub(crate) struct LegsKinematics {
     axis: [Vec3s; 3],
     origin: [Vec3s; 3],
     pub com: [Vec3s; 3],
-    pub inertia: [Mat3s; 3],
+    pub inertia: [Sym3s; 3],
     pub foot: Vec3s,
     pub foot_velocity: Vec3s,
 }
@@ -65,17 +65,9 @@ pub(crate) struct LegsWrench {
     /// Force of the leg on the body and its moment about the body origin, body frame.
     pub force: Vec3s,
     pub torque: Vec3s,
-    /// Proper acceleration (`a − g`) of each link's centre of mass, body frame.
-    pub com_accel: [Vec3s; 3],
-}
-
-/// What the ZMP needs of the links, summed over them, body frame: `Σ m a`, `Σ m c aᵀ` and
-/// `Σ m c cᵀ` (a the proper acceleration of the centre of mass c), the matrices by columns.
-#[derive(Debug, Clone, Copy, Default)]
-pub(crate) struct LinkMoments {
-    pub mass_accel: Vector3<f64>,
-    pub com_mass_accel: Matrix3<f64>,
-    pub second_moment: Matrix3<f64>,
+    /// The links' rates of change of angular momentum about their centres of mass,
+    /// `Σ I ω̇ + ω × I ω` over the leg, body frame.
+    pub spin: Vec3s,
 }
 
 impl Legs {
@@ -190,12 +182,12 @@ impl LegsKinematics {
                 omega += spin;
                 let r = self.com[k].chunk::<W>(s) - origin;
                 let ac = accel + omega_dot.cross(&r) + omega.cross(&omega.cross(&r));
-                out.com_accel[k].set_chunk(s, &ac);
                 force[k] = ac * legs.links[k].mass.chunk(s);
                 let inertia = self.inertia[k].chunk::<W>(s);
                 moment[k] = inertia.mul_vec(&omega_dot) + omega.cross(&inertia.mul_vec(&omega));
                 prev_origin = origin;
             }
+            out.spin.set_chunk(s, &(moment[0] + moment[1] + moment[2]));
             // Inward: the force and moment (about the link origin) each link receives from its
             // parent; at the tip the foot pushes on the ground with −foot_force.
             let mut f_next = -foot_force.chunk::<W>(s);
@@ -221,92 +213,53 @@ impl LegsKinematics {
         }
     }
 
-    /// The links' moments for the ZMP, from their centres of mass and the accelerations of the
-    /// last [`LegsKinematics::dynamics`].
-    pub fn link_moments(&self, legs: &Legs, wrench: &LegsWrench) -> LinkMoments {
-        let mut mass_accel = Vec3s::<N>::default();
-        let mut com_mass_accel = Mat3s::<N>::default();
-        let mut second_moment = Mat3s::<N>::default();
-        for s in (0..N).step_by(W) {
-            let mass: [Lanes<W>; 3] = std::array::from_fn(|k| legs.links[k].mass.chunk(s));
-            let com: [Vec3s<W>; 3] = std::array::from_fn(|k| self.com[k].chunk(s));
-            let ma =
-                std::array::from_fn::<_, 3, _>(|k| wrench.com_accel[k].chunk::<W>(s) * mass[k]);
-            mass_accel.set_chunk(s, &(ma[0] + ma[1] + ma[2]));
-            // Column by column, so that only two columns' sums are live at a time.
-            for j in 0..3 {
-                let pick = |v: &Vec3s<W>| [v.x, v.y, v.z][j];
-                let (mut cma, mut cc) = (Vec3s::<W>::default(), Vec3s::<W>::default());
-                for k in 0..3 {
-                    cma += com[k] * pick(&ma[k]);
-                    cc += com[k] * (pick(&com[k]) * mass[k]);
-                }
-                com_mass_accel.0[j].set_chunk(s, &cma);
-                second_moment.0[j].set_chunk(s, &cc);
-            }
-        }
-        let columns =
-            |m: &Mat3s| Matrix3::from_columns(&[m.0[0].sum(), m.0[1].sum(), m.0[2].sum()]);
-        LinkMoments {
-            mass_accel: mass_accel.sum(),
-            com_mass_accel: columns(&com_mass_accel),
-            second_moment: columns(&second_moment),
-        }
-    }
-
-    /// The links of all legs as one rigid body about the body origin.
-    pub fn inertia(&self, legs: &Legs) -> SpatialInertia {
+    /// The links of all legs as one rigid body about the body origin; and the part of its
+    /// rotational inertia that is the links' as mass points, `Σ m (cᵀc 1 − c cᵀ)`, by which the
+    /// links' `Σ m c × a` changes with the body's angular acceleration (`Σ m c × (ω̇ × c)`).
+    pub fn inertia(&self, legs: &Legs) -> (SpatialInertia, Matrix3<f64>) {
         // Each leg's sum over its links, then the sum over the legs.
         let mut mass = Lanes::<N>::default();
         let mut moment = Vec3s::<N>::default();
-        let mut inertia = Mat3s::<N>::default();
+        let mut inertia = Sym3s::<N>::default();
+        let mut points = Sym3s::<N>::default();
         for s in (0..N).step_by(W) {
             let mut leg_mass = Lanes::<W>::default();
             let mut leg_moment = Vec3s::<W>::default();
-            let mut leg_inertia = Mat3s::<W>::default();
+            let mut leg_points = Sym3s::<W>::default();
+            let mut leg_spin = Sym3s::<W>::default();
             for k in 0..3 {
                 let m = legs.links[k].mass.chunk::<W>(s);
                 let c = self.com[k].chunk::<W>(s);
-                let c2 = c.dot(&c);
+                let mc = c * m;
                 leg_mass = leg_mass + m;
-                leg_moment += c * m;
-                // I_c + m (cᵀc 1 − c cᵀ), column by column.
-                let link = self.inertia[k].chunk::<W>(s);
-                let zero = Lanes::<W>::default();
-                let units = [
-                    Vec3s {
-                        x: c2,
-                        y: zero,
-                        z: zero,
-                    },
-                    Vec3s {
-                        x: zero,
-                        y: c2,
-                        z: zero,
-                    },
-                    Vec3s {
-                        x: zero,
-                        y: zero,
-                        z: c2,
-                    },
-                ];
-                for (j, (unit, cj)) in units.into_iter().zip([c.x, c.y, c.z]).enumerate() {
-                    leg_inertia.0[j] += link.0[j] + (unit - c * cj) * m;
-                }
+                leg_moment += mc;
+                // m (cᵀc 1 − c cᵀ): m (c_y² + c_z²) and so on on the diagonal, −m c_y c_z and so
+                // on off it.
+                let (xx, yy, zz) = (mc.x * c.x, mc.y * c.y, mc.z * c.z);
+                leg_points.diag += Vec3s {
+                    x: yy + zz,
+                    y: xx + zz,
+                    z: xx + yy,
+                };
+                leg_points.off = leg_points.off
+                    - Vec3s {
+                        x: mc.y * c.z,
+                        y: mc.x * c.z,
+                        z: mc.x * c.y,
+                    };
+                leg_spin += self.inertia[k].chunk(s);
             }
             mass.set_chunk(s, &leg_mass);
             moment.set_chunk(s, &leg_moment);
-            inertia.set_chunk(s, &leg_inertia);
+            points.set_chunk(s, &leg_points);
+            inertia.set_chunk(s, &(leg_points + leg_spin));
         }
-        SpatialInertia {
+        let whole = SpatialInertia {
             mass: mass.sum(),
             moment: moment.sum(),
-            inertia: Matrix3::from_columns(&[
-                inertia.0[0].sum(),
-                inertia.0[1].sum(),
-                inertia.0[2].sum(),
-            ]),
-        }
+            inertia: inertia.sum(),
+        };
+        (whole, points.sum())
     }
 }
 
@@ -354,6 +307,36 @@ mod tests {
             let (qd_l, qdd_l) = (lanes(&qd), lanes(&qdd));
             kin.dynamics(&legs, &qd_l, &qdd_l, &body, &foot_force, &mut w);
 
+            // A change of the body's angular acceleration moves the links' Σ m c × a by
+            // the links' mass-point inertia times δ: the reference's accelerations at ω̇ and at ω̇ + δ.
+            let delta = Vector3::new(3.0, -1.0 + t.cos(), 2.0);
+            let turned = FrameMotion {
+                omega_dot: body.omega_dot + delta,
+                ..body
+            };
+            let mut moment_change = Vector3::zeros();
+            for (n, leg) in robot.legs().iter().enumerate() {
+                let motion = LegMotion {
+                    q: q[n],
+                    qd: qd[n],
+                    qdd: qdd[n],
+                };
+                let f = foot_force.get(n);
+                let (a, b) = (
+                    robot.leg_dynamics(leg.id, &motion, &body, &f),
+                    robot.leg_dynamics(leg.id, &motion, &turned, &f),
+                );
+                for j in 0..3 {
+                    let da = b.link_com_accel[j] - a.link_com_accel[j];
+                    moment_change += kin.com[j].get(n).cross(&da) * leg.links[j].mass.mass;
+                }
+            }
+            let pm = kin.inertia(&legs).1 * delta;
+            assert!(
+                (pm - moment_change).norm() < 1e-12,
+                "{pm} vs {moment_change}"
+            );
+
             for (n, leg) in robot.legs().iter().enumerate() {
                 let reference = robot.leg_dynamics(
                     leg.id,
@@ -365,16 +348,25 @@ mod tests {
                     &body,
                     &foot_force.get(n),
                 );
+                // The links as mass points: Σ m a and Σ m c × a from the reference's link
+                // accelerations, against what the leg's wrench and spin give (Newton's and
+                // Euler's laws for the whole leg).
+                let (mut mass_accel, mut moment) = (Vector3::zeros(), Vector3::zeros());
                 for j in 0..3 {
                     let (a, b) = (w.torques[j].0[n], reference.torques[j]);
                     assert!((a - b).abs() < 1e-12 * (1.0 + b.abs()), "{j}: {a} vs {b}");
-                    let acc = &reference.link_com_accel[j];
-                    assert!(close(&w.com_accel[j].get(n), acc, 1e-12));
+                    let ma = reference.link_com_accel[j] * leg.links[j].mass.mass;
+                    mass_accel += ma;
+                    moment += kin.com[j].get(n).cross(&ma);
                 }
                 let m = leg.mount.translation.vector;
                 assert!(close(&w.force.get(n), &reference.force_on_base, 1e-12));
                 let torque = reference.torque_on_base + m.cross(&reference.force_on_base);
                 assert!(close(&w.torque.get(n), &torque, 1e-12));
+                let f = foot_force.get(n);
+                assert!(close(&(f - w.force.get(n)), &mass_accel, 1e-12));
+                let spun = kin.foot.get(n).cross(&f) - w.torque.get(n) - w.spin.get(n);
+                assert!((spun - moment).norm() < 1e-12, "{spun} vs {moment}");
 
                 let frames = leg.frames(&q[n]);
                 assert!(close(&kin.foot.get(n), &leg.foot_in_body(&q[n]), 1e-14));

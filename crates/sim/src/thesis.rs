@@ -572,7 +572,7 @@ impl ThesisModel {
 
         let d = &mut self.wrench;
         kin.dynamics(&self.legs, &qd, &qdd, &base, &foot_forces_b, d);
-        let legs_inertia = kin.inertia(&self.legs);
+        let (legs_inertia, legs_points) = kin.inertia(&self.legs);
         wrench.fixed_rows_mut::<3>(0).copy_from(&d.force.sum());
         wrench.fixed_rows_mut::<3>(3).copy_from(&d.torque.sum());
 
@@ -623,9 +623,7 @@ impl ThesisModel {
         let d_lin = delta.fixed_rows::<3>(0).into_owned();
         let d_ang = delta.fixed_rows::<3>(3).into_owned();
         // The ZMP of the body and the 18 links: the body as a mass point at its world position
-        // with its world acceleration, the links through their body-frame moments below (their
-        // accelerations were found at the old body acceleration and are corrected by the
-        // change, `δa + δω̇ × c`).
+        // with its world acceleration, the links through their sums below.
         let a_p = new_accel.fixed_rows::<3>(0).into_owned();
         let w_dot = new_accel.fixed_rows::<3>(3).into_owned();
         let floor = self.params.floor_z_m;
@@ -639,24 +637,24 @@ impl ThesisModel {
             g,
             floor,
         );
-        // The links, from their body-frame moments: with p = P + R c and the proper
-        // acceleration R a′ (a′ = a + δa + δω̇ × c), Σ m x (z̈ + g) = Pₓ (R A)_z + (R X Rᵀ)ₓ_z for
-        // A = Σ m a′ and X = Σ m c a′ᵀ, and so on; δω̇ × c enters X through Σ m c cᵀ.
-        let links = self.kinematics.link_moments(&self.legs, &self.wrench);
+        // The links as mass points (SPEC §9's form): with p = P + R c and the proper acceleration
+        // R a′, Σ m x (z̈ + g) − Σ m z ẍ = Pₓ (R A)_z − h (R A)ₓ − (R L)_y for A = Σ m a′ and
+        // L = Σ m c × a′, and likewise for y. Each leg's Newton and Euler laws give them from its
+        // wrench: Σ m a = F_foot − F_leg→body, Σ m c × a = r_foot × F_foot − τ_leg→body − Σ (I ω̇ +
+        // ω × I ω). Those accelerations were found at the old body acceleration; the change
+        // adds δa + δω̇ × c to each, hence the terms in the links' mass, first moment and inertia
+        // as mass points.
+        let w = &self.wrench;
         let moment = legs_inertia.moment;
-        let a_sum = links.mass_accel + d_lin * legs_inertia.mass + d_ang.cross(&moment);
-        let second = links.second_moment;
-        let mut x = links.com_mass_accel + moment * d_lin.transpose();
-        for k in 0..3 {
-            let (k1, k2) = ((k + 1) % 3, (k + 2) % 3);
-            let turn = second.column(k2) * d_ang[k1] - second.column(k1) * d_ang[k2];
-            x.set_column(k, &(x.column(k) + turn));
-        }
-        let a_w = rot * a_sum;
-        let x_w = rot * x * rot_t;
+        let a_sum =
+            (foot_forces_b - w.force).sum() + d_lin * legs_inertia.mass + d_ang.cross(&moment);
+        let l_sum = (foot_b.cross(&foot_forces_b) - w.torque - w.spin).sum()
+            + moment.cross(&d_lin)
+            + legs_points * d_ang;
+        let (a_w, l_w) = (rot * a_sum, rot * l_sum);
         let h = position0.z - floor;
-        sums.moment_x += position0.x * a_w.z + x_w[(0, 2)] - h * a_w.x - x_w[(2, 0)];
-        sums.moment_y += position0.y * a_w.z + x_w[(1, 2)] - h * a_w.y - x_w[(2, 1)];
+        sums.moment_x += position0.x * a_w.z - h * a_w.x - l_w.y;
+        sums.moment_y += position0.y * a_w.z - h * a_w.y + l_w.x;
         sums.load += a_w.z;
         sums.mass += legs_inertia.mass;
         let zmp_point = sums.point(g);
