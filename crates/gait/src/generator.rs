@@ -275,6 +275,12 @@ pub struct Generator {
     /// The last resolution and its extreme positions, reused while the ramped command stays the
     /// same (steady walking).
     resolved: Option<(GaitCommand, Limits, Extremes)>,
+    /// The last ramp (from the request, the current command and the tick to the ramped
+    /// command) and the last stride heading and turn per tick, reused while their inputs stay
+    /// the same: the sines, cosines and arctangent behind them are most of a steady tick's
+    /// scalar work.
+    ramp: Option<(GaitCommand, GaitCommand, f64, GaitCommand)>,
+    motion_trig: Option<(f64, f64, Vector2<f64>, Rotation2<f64>)>,
     out: GaitOutput,
 }
 
@@ -317,6 +323,8 @@ impl Generator {
             leg_lift: None,
             pending_pattern: None,
             resolved: None,
+            ramp: None,
+            motion_trig: None,
             out: GaitOutput {
                 feet,
                 swinging: [false; 6],
@@ -618,6 +626,34 @@ impl Generator {
     }
 
     /// Advance by `dt` s under `cmd`.
+    /// The stride ramped from the current command towards `cmd` over a tick of `dt`: its
+    /// velocity vector and its rotation, each by at most its rate of change.
+    fn ramped(&self, cmd: &GaitCommand, dt: f64) -> GaitCommand {
+        let stride =
+            |c: &GaitCommand| Vector2::new(c.direction.cos(), c.direction.sin()) * c.step_length;
+        let (now, want) = (stride(&self.current), stride(cmd));
+        let delta = want - now;
+        let max = self.max_step_change * dt;
+        let next = if delta.norm() > max {
+            now + delta * (max / delta.norm())
+        } else {
+            want
+        };
+        let max_turn = self.max_rotation_change * dt;
+        let rotation = self.current.rotation
+            + (cmd.rotation - self.current.rotation).clamp(-max_turn, max_turn);
+        GaitCommand {
+            step_length: next.norm(),
+            // Keep the requested direction while the stride is (nearly) zero.
+            direction: if next.norm() > 1e-9 {
+                next.y.atan2(next.x)
+            } else {
+                cmd.direction
+            },
+            rotation,
+        }
+    }
+
     pub fn step(&mut self, cmd: &GaitCommand, dt: f64) -> Result<&GaitOutput, GaitError> {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(GaitError::Period(dt));
@@ -637,29 +673,13 @@ impl Generator {
             self.posture.max_speed_m_s * dt,
             self.posture.max_rate_rad_s * dt,
         );
-        // Ramp the stride towards the request: its velocity vector and its rotation.
-        let stride =
-            |c: &GaitCommand| Vector2::new(c.direction.cos(), c.direction.sin()) * c.step_length;
-        let (now, want) = (stride(&self.current), stride(cmd));
-        let delta = want - now;
-        let max = self.max_step_change * dt;
-        let next = if delta.norm() > max {
-            now + delta * (max / delta.norm())
-        } else {
-            want
-        };
-        let max_turn = self.max_rotation_change * dt;
-        let rotation = self.current.rotation
-            + (cmd.rotation - self.current.rotation).clamp(-max_turn, max_turn);
-        let ramped = GaitCommand {
-            step_length: next.norm(),
-            // Keep the requested direction while the stride is (nearly) zero.
-            direction: if next.norm() > 1e-9 {
-                next.y.atan2(next.x)
-            } else {
-                cmd.direction
-            },
-            rotation,
+        let ramped = match self.ramp {
+            Some((c, now, t, r)) if c == *cmd && now == self.current && t == dt => r,
+            _ => {
+                let r = self.ramped(cmd, dt);
+                self.ramp = Some((*cmd, self.current, dt, r));
+                r
+            }
         };
         let (mut limits, ext) = match self.resolved {
             Some((c, l, ext)) if c == ramped => (l, ext),
@@ -720,9 +740,17 @@ impl Generator {
         let next = crate::pattern::fraction(self.phase + dt / self.period);
         // The body's commanded motion this tick: v and θ per stance phase.
         let stance_s = beta * self.period;
-        let d =
-            Vector2::new(g.direction.cos(), g.direction.sin()) * (g.step_length * dt / stance_s);
-        let turn = Rotation2::new(-g.rotation * dt / stance_s);
+        let turn_angle = -g.rotation * dt / stance_s;
+        let (heading, turn) = match self.motion_trig {
+            Some((phi, a, h, r)) if phi == g.direction && a == turn_angle => (h, r),
+            _ => {
+                let h = Vector2::new(g.direction.cos(), g.direction.sin());
+                let r = Rotation2::new(turn_angle);
+                self.motion_trig = Some((g.direction, turn_angle, h, r));
+                (h, r)
+            }
+        };
+        let d = heading * (g.step_length * dt / stance_s);
         o.body_moved = d;
         o.body_turned = g.rotation * dt / stance_s;
         let omega = g.rotation / stance_s;
@@ -779,7 +807,7 @@ impl Generator {
         }
         let tries: [Vector3<f64>; 6] =
             std::array::from_fn(|leg| to_body * (o.feet[leg] + steps[leg] - body.translation));
-        let mut first = robot.ik_body_each(&tries).map(Some);
+        let mut first = robot.ik_body_first(&tries);
         for leg in 0..6 {
             let foot = o.feet[leg];
             let mut step = steps[leg];
@@ -790,9 +818,10 @@ impl Generator {
             let max_dq = self.max_joint_speed * dt;
             let mut solved = None;
             for _ in 0..8 {
-                let ik = first[leg].take().unwrap_or_else(|| {
-                    model.ik_body(&(to_body * (foot + step - body.translation)))
-                });
+                let ik = match first[leg].take() {
+                    Some(q) => Ok(q),
+                    None => model.ik_body(&(to_body * (foot + step - body.translation))),
+                };
                 match ik {
                     Ok(q) => {
                         let worst = (0..3).map(|j| (q[j] - q0[j]).abs()).fold(0.0, f64::max);

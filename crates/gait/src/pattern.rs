@@ -96,7 +96,20 @@ impl Pattern {
 /// A phase wrapped to [0, 1): `x − ⌊x⌋`, which is `x.rem_euclid(1.0)` to the bit (both are
 /// exact; only the sign of a zero may differ) without the software `fmod` that `rem_euclid` calls.
 pub(crate) fn fraction(x: f64) -> f64 {
-    x - x.floor()
+    x - floor(x)
+}
+
+/// `x.floor()` to the bit but for the sign of a zero, by the hardware's truncating conversion:
+/// x86-64's baseline instruction set has no rounding instruction (SSE4.1's `roundsd`), so
+/// `f64::floor` is a call into software. Below 2⁵² in magnitude truncation is exact, and a
+/// negative non-integer steps down by one; at or above it every float is an integer already.
+pub(crate) fn floor(x: f64) -> f64 {
+    if x.abs() < 4_503_599_627_370_496.0 {
+        let t = x as i64 as f64;
+        if t > x { t - 1.0 } else { t }
+    } else {
+        x
+    }
 }
 
 #[cfg(test)]
@@ -110,6 +123,15 @@ mod tests {
         #[test]
         fn fraction_is_the_euclidean_remainder(x in -2.0f64..3.0) {
             prop_assert_eq!(fraction(x).to_bits(), x.rem_euclid(1.0).to_bits());
+        }
+
+        /// `floor` is the standard library's, over every magnitude (the exponent drawn
+        /// uniformly, so integers, 2⁵² and beyond, and tiny values all occur) and both signs.
+        #[test]
+        fn floor_is_the_standard_floor(m in 1.0f64..2.0, e in -60i32..70, negative: bool) {
+            let x = if negative { -m } else { m } * 2f64.powi(e);
+            prop_assert_eq!(floor(x), x.floor());
+            prop_assert_eq!(floor(x.trunc()), x.trunc().floor());
         }
     }
 }

@@ -95,7 +95,8 @@ impl SwingProfile {
         }
         let s = s.clamp(0.0, 1.0);
         let h = 1.0 / (n + 1) as f64;
-        let k = ((s / h).floor() as usize).min(n);
+        // s ≥ 0 here, so truncation is the floor (without the software `floor` call).
+        let k = ((s / h) as usize).min(n);
         let t = (s - k as f64 * h) / h;
         let (y0, y1, m0, m1) = (self.knot(k), self.knot(k + 1), tangent(k), tangent(k + 1));
         let (t2, t3) = (t * t, t * t * t);

@@ -499,6 +499,13 @@ impl Robot {
         })
     }
 
+    /// Inverse kinematics of each leg for foot targets in the body frame where the six-at-once
+    /// lanes answer (the walking workspace: [`LegModel::ik_body`]'s solution to rounding), `None`
+    /// for a leg that needs the full search ([`LegModel::ik_body`], which names the error).
+    pub fn ik_body_first(&self, feet: &[Vector3<f64>; 6]) -> [Option<LegAngles>; 6] {
+        self.six.solve(feet)
+    }
+
     /// Inverse kinematics for one foot target given in the world frame.
     pub fn ik_world(
         &self,
