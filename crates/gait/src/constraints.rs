@@ -181,10 +181,10 @@ pub type Extremes = [[Vector2<f64>; 2]; 6];
 /// The six AEP and PEP points of a command.
 pub fn extremes(normal: &[Vector2<f64>; 6], cmd: &GaitCommand) -> Extremes {
     let d = Vector2::new(cmd.direction.cos(), cmd.direction.sin()) * (cmd.step_length / 2.0);
-    let (ra, rp) = (
-        Rotation2::new(cmd.rotation / 2.0),
-        Rotation2::new(-cmd.rotation / 2.0),
-    );
+    // The turn back is the turn forward inverted (sine odd, cosine even: the same bits as
+    // `Rotation2::new(−θ/2)` for one sine and cosine fewer).
+    let ra = Rotation2::new(cmd.rotation / 2.0);
+    let rp = ra.inverse();
     std::array::from_fn(|i| [ra * (normal[i] + d), rp * (normal[i] - d)])
 }
 
@@ -253,7 +253,11 @@ impl LegGeometry {
 
     /// The first constraint the command breaks, if any.
     pub fn violation(&self, cmd: &GaitCommand) -> Option<Reason> {
-        let ext = extremes(&self.normal, cmd);
+        self.violation_at(&extremes(&self.normal, cmd))
+    }
+
+    /// The first constraint the extreme positions `ext` break, if any.
+    fn violation_at(&self, ext: &Extremes) -> Option<Reason> {
         for (leg, [a, p]) in ext.iter().enumerate() {
             if let Some(r) = self
                 .point_violation(leg, a, Extreme::Aep)
@@ -267,6 +271,16 @@ impl LegGeometry {
 
     /// Resolve a command against the constraints: the granted command and what was limited.
     pub fn resolve(&self, cmd: &GaitCommand, solver: Solver) -> Result<Limits, ConstraintError> {
+        self.resolve_with_extremes(cmd, solver).map(|(l, _)| l)
+    }
+
+    /// [`LegGeometry::resolve`], with the granted command's extreme positions
+    /// ([`extremes`]; a command that needs no limiting has had them worked out already).
+    pub fn resolve_with_extremes(
+        &self,
+        cmd: &GaitCommand,
+        solver: Solver,
+    ) -> Result<(Limits, Extremes), ConstraintError> {
         if !cmd.is_finite() {
             return Err(ConstraintError::NotFinite(*cmd));
         }
@@ -300,33 +314,36 @@ impl LegGeometry {
             };
             return Err(ConstraintError::StandingInfeasible { leg, reason });
         }
+        let ext = extremes(&self.normal, &want);
+        let Some(reason) = self.violation_at(&ext) else {
+            limits.granted = want;
+            return Ok((limits, ext));
+        };
+        // Lower v first (direction matters more than speed); when no v ≥ 0 fits, v = 0.
+        if want.step_length > 0.0 {
+            let v = match solver {
+                Solver::Closed => self.largest_step(&want),
+                Solver::Numeric => None,
+            }
+            .unwrap_or_else(|| {
+                self.largest_numeric(&want, |c, v| c.step_length = v, want.step_length)
+            });
+            limits.step_length = Some(reason);
+            want.step_length = v;
+        }
         if let Some(reason) = self.violation(&want) {
-            // Lower v first (direction matters more than speed); when no v ≥ 0 fits, v = 0.
-            if want.step_length > 0.0 {
-                let v = match solver {
-                    Solver::Closed => self.largest_step(&want),
-                    Solver::Numeric => None,
-                }
-                .unwrap_or_else(|| {
-                    self.largest_numeric(&want, |c, v| c.step_length = v, want.step_length)
-                });
-                limits.step_length = Some(reason);
-                want.step_length = v;
+            let sign = want.rotation.signum();
+            let max = want.rotation.abs();
+            let t = match solver {
+                Solver::Closed => self.largest_rotation(&want),
+                Solver::Numeric => None,
             }
-            if let Some(reason) = self.violation(&want) {
-                let sign = want.rotation.signum();
-                let max = want.rotation.abs();
-                let t = match solver {
-                    Solver::Closed => self.largest_rotation(&want),
-                    Solver::Numeric => None,
-                }
-                .unwrap_or_else(|| self.largest_numeric(&want, |c, t| c.rotation = sign * t, max));
-                want.rotation = sign * t;
-                limits.rotation = Some(reason);
-            }
+            .unwrap_or_else(|| self.largest_numeric(&want, |c, t| c.rotation = sign * t, max));
+            want.rotation = sign * t;
+            limits.rotation = Some(reason);
         }
         limits.granted = want;
-        Ok(limits)
+        Ok((limits, extremes(&self.normal, &want)))
     }
 
     /// Closed form: the largest v ≤ the command's at which every reach and domain constraint
@@ -335,10 +352,8 @@ impl LegGeometry {
     fn largest_step(&self, cmd: &GaitCommand) -> Option<f64> {
         let vmax = cmd.step_length;
         let d = Vector2::new(cmd.direction.cos(), cmd.direction.sin()) / 2.0;
-        let (ra, rp) = (
-            Rotation2::new(cmd.rotation / 2.0),
-            Rotation2::new(-cmd.rotation / 2.0),
-        );
+        let ra = Rotation2::new(cmd.rotation / 2.0);
+        let rp = ra.inverse();
         // Breakpoints: at most 6 legs × 2 extremes × (2 + 2 reach roots + 2 domain bounds).
         let mut cand = [0.0f64; 6 * 2 * 6 + 2];
         let mut n = 0;

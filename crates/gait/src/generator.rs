@@ -20,9 +20,7 @@ use hexapod_kinematics::nalgebra::{Rotation2, Vector2, Vector3};
 use hexapod_kinematics::{BodyPose, GaitCommand, JointAngles, LegId, Robot, SupportPolygon};
 use serde::{Deserialize, Serialize};
 
-use crate::constraints::{
-    ConstraintError, Constraints, Extremes, LegGeometry, Limits, Solver, extremes,
-};
+use crate::constraints::{ConstraintError, Constraints, Extremes, LegGeometry, Limits, Solver};
 use crate::pattern::{Pattern, PatternError};
 use crate::posture::{BodyOffset, PostureConfig, PostureReport, Stance, scale_to_feasible, solve};
 use crate::trajectory::{ProfileError, SwingCurve, SwingProfile, hermite};
@@ -684,8 +682,7 @@ impl Generator {
         let (mut limits, ext) = match self.resolved {
             Some((c, l, ext)) if c == ramped => (l, ext),
             _ => {
-                let l = self.geometry.resolve(&ramped, self.solver)?;
-                let ext = extremes(self.geometry.normal(), &l.granted);
+                let (l, ext) = self.geometry.resolve_with_extremes(&ramped, self.solver)?;
                 self.resolved = Some((ramped, l, ext));
                 (l, ext)
             }

@@ -1,7 +1,7 @@
 //! The six legs' inverse kinematics side by side: the closed form of [`LegModel::ik_leg`] for
 //! its first candidate (foot outside the coxa axis, knee up — the walking workspace), computed
-//! for all six feet at once in SIMD lanes, with the arctangents from `wide` (Cephes' rational
-//! approximation, within a few ulp of the C library's) instead of one libm call per angle.
+//! for all six feet at once in SIMD lanes, with the arctangents in the lanes too (Cephes' rational
+//! approximation, within 2 ulp of the C library's) instead of one libm call per angle.
 //!
 //! A leg whose first candidate is not a solution (out of reach, too close, outside a joint
 //! limit, an angle needing a turn's wrap) is left to the scalar search, which also names what
@@ -17,6 +17,51 @@ use crate::model::{LIMIT_TOLERANCE_RAD, LegModel};
 
 /// Two legs' values, side by side.
 type Pair = [f64; 2];
+
+/// `atan2(y, x)` lane by lane, within a few ulp of the C library's: Cephes' rational
+/// approximation of the arctangent on [0, 0.66] after reducing to the first octant, as `wide`'s
+/// `atan2` (after Agner Fog's vector class library), but with the octant's ratio and the
+/// upper range's `(t − 1)/(t + 1)` formed as one division (of `min − max` and `min + max`,
+/// exact differences) instead of two, and no infinities handled (the callers' lanes with a
+/// non-finite input are discarded).
+#[inline(always)]
+fn atan2(y: f64x2, x: f64x2) -> f64x2 {
+    // Cephes' coefficients as published (more digits than a double holds).
+    #[allow(clippy::excessive_precision)]
+    const P: [f64; 5] = [
+        -6.485021904942025371773E1,
+        -1.228866684490136173410E2,
+        -7.500855792314704667340E1,
+        -1.615753718733365076637E1,
+        -8.750608600031904122785E-1,
+    ];
+    #[allow(clippy::excessive_precision)]
+    const Q: [f64; 5] = [
+        1.945506571482613964425E2,
+        4.853903996359136964868E2,
+        4.328810604912902668951E2,
+        1.650270098316988542046E2,
+        2.485846490142306297962E1,
+    ];
+    let v = |c: f64| f64x2::splat(c);
+    let (ax, ay) = (x.abs(), y.abs());
+    let swap = ay.simd_gt(ax);
+    let (lo, hi) = (swap.select(ax, ay), swap.select(ay, ax));
+    // t = lo / hi ∈ [0, 1]; above 0.66, atan t = π/4 + atan((t − 1)/(t + 1)).
+    let upper = lo.simd_ge(hi * v(0.66));
+    let z = upper.select(lo - hi, lo) / upper.select(lo + hi, hi);
+    let zz = z * z;
+    let (z2, z4) = (zz * zz, (zz * zz) * (zz * zz));
+    // P(zz) and the monic Q(zz), split for shorter dependency chains (as `wide` evaluates them).
+    let p = (v(P[3]) * zz + v(P[2])) * z2 + (v(P[1]) * zz + v(P[0])) + v(P[4]) * z4;
+    let q = z2 * (zz * v(Q[3]) + v(Q[2])) + (z4 * (v(Q[4]) + zz) + (zz * v(Q[1]) + v(Q[0])));
+    let mut r = (p / q) * (z * zz) + z;
+    r += upper & v(std::f64::consts::FRAC_PI_4 + 6.123_233_995_736_766E-17 * 0.5);
+    r = swap.select(v(std::f64::consts::FRAC_PI_2) - r, r);
+    r = hi.simd_eq(f64x2::ZERO).select(f64x2::ZERO, r);
+    r = x.is_sign_negative().select(v(PI) - r, r);
+    y.is_sign_negative().select(-r, r)
+}
 
 /// The constants of two legs (2k, 2k + 1) as the lanes use them.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -87,7 +132,7 @@ impl SixLegs {
             let r2 = x * x + y * y;
             let mut ok = r2.sqrt().simd_ge(e.abs() * v([1.0 - 1e-12; 2])) & (x + y + z).is_finite();
             let rho = (r2 - e * e).max(zero).sqrt();
-            let th1 = (y * rho - x * e).atan2(x * rho + y * e);
+            let th1 = atan2(y * rho - x * e, x * rho + y * e);
             let (u, w) = (rho - v(c.femur_a), z - v(c.coxa_d));
             let (l2, l3) = (v(c.l2), v(c.l3));
             let ci = (u * u + w * w - l2 * l2 - l3 * l3) / (v([2.0; 2]) * l2 * l3);
@@ -98,9 +143,9 @@ impl SixLegs {
             // θ3 = acos c = atan2(sin, c), the sine as √((1 − c)(1 + c)), exact near the ends;
             // the knee-up candidate has κ = −θ3 and θ2 = atan2(w b − u a, u b + w a).
             let sin = ((one - cos) * (one + cos)).max(zero).sqrt();
-            let th3 = sin.atan2(cos);
+            let th3 = atan2(sin, cos);
             let (a, b) = (-(l3 * sin), l2 + l3 * cos);
-            let th2 = (w * b - u * a).atan2(u * b + w * a);
+            let th2 = atan2(w * b - u * a, u * b + w * a);
             let mut q = [[0.0; 2]; 3];
             for (j, th) in [th1, th2, th3].into_iter().enumerate() {
                 let angle = th - v(c.theta_offset[j]);
@@ -126,6 +171,54 @@ impl SixLegs {
 mod tests {
     use super::*;
     use crate::Robot;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The lanes' arctangent against the C library's, in every octant, near the octant
+        /// edges and the reduction's 0.66 boundary, and on the axes.
+        #[test]
+        fn atan2_matches_the_c_library(
+            r in prop::array::uniform2(1e-3f64..10.0),
+            angle in prop::array::uniform2(-4.0f64..4.0),
+        ) {
+            let (y, x) = (
+                [r[0] * angle[0].sin(), r[1] * angle[1].sin()],
+                [r[0] * angle[0].cos(), r[1] * angle[1].cos()],
+            );
+            let got = atan2(f64x2::from(y), f64x2::from(x)).to_array();
+            for l in 0..2 {
+                let want = y[l].atan2(x[l]);
+                prop_assert!((got[l] - want).abs() <= 2.0 * f64::EPSILON * want.abs().max(0.25),
+                    "atan2({}, {}): {} vs {}", y[l], x[l], got[l], want);
+            }
+        }
+    }
+
+    #[test]
+    fn atan2_on_the_axes_and_at_the_octant_edges() {
+        let cases = [
+            (0.0, 1.0),
+            (0.0, -1.0),
+            (-0.0, -1.0),
+            (1.0, 0.0),
+            (-1.0, 0.0),
+            (0.0, 0.0),
+            (1.0, 1.0),
+            (-1.0, 1.0),
+            (0.66, 1.0),
+            (1.0, 0.66),
+            (0.659_999_999_999_999_9, 1.0),
+            (-3.0, -2.0),
+        ];
+        for (y, x) in cases {
+            let got = atan2(f64x2::splat(y), f64x2::splat(x)).to_array()[0];
+            let want = f64::atan2(y, x);
+            assert!(
+                (got - want).abs() <= 2.0 * f64::EPSILON * want.abs().max(0.25),
+                "atan2({y}, {x}): {got} vs {want}"
+            );
+        }
+    }
 
     /// Around the normal positions, within a stride, every leg's first candidate is a solution
     /// (the lanes answer, not the scalar search), and it is the scalar IK's to 1e-12 rad.
