@@ -298,6 +298,21 @@ impl LegModel {
         if !target.iter().all(|v| v.is_finite()) {
             return Err(IkError::NonFinite { leg });
         }
+        // The walking workspace's answer (foot outside the coxa axis, knee up, within the
+        // limits), as the six-leg lanes work it out, bit for bit; the full search otherwise.
+        match crate::six::first_candidate(self, target) {
+            Some(q) => Ok(q),
+            None => self.ik_leg_search(target),
+        }
+    }
+
+    /// [`LegModel::ik_leg`] by the search over its four candidates alone, in the C library's
+    /// arithmetic (its answer to rounding: the reference the lanes are tested against).
+    pub fn ik_leg_search(&self, target: &Vector3<f64>) -> Result<LegAngles, IkError> {
+        let leg = self.id;
+        if !target.iter().all(|v| v.is_finite()) {
+            return Err(IkError::NonFinite { leg });
+        }
         let [coxa, femur, tibia] = &self.links;
         let e = self.side_offset();
         let r2 = target.x * target.x + target.y * target.y;

@@ -69,7 +69,13 @@ struct LegPair {
     /// Leg frame {0} ← body: the mount's rotation transposed, and its origin.
     rot_t: [[Pair; 3]; 3],
     origin: [Pair; 3],
-    /// The leg plane's side offset, the femur's a, the coxa's d, the tibia's a, the foot offset.
+    planar: Planar,
+}
+
+/// What the closed form needs of two legs: the leg plane's side offset, the femur's a, the
+/// coxa's d, the tibia's a, the foot offset, and the joints' offsets and limits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Planar {
     side: Pair,
     femur_a: Pair,
     coxa_d: Pair,
@@ -78,6 +84,75 @@ struct LegPair {
     theta_offset: [Pair; 3],
     lo: [Pair; 3],
     hi: [Pair; 3],
+}
+
+impl Planar {
+    fn of(legs: [&LegModel; 2]) -> Self {
+        let pair = |f: &dyn Fn(&LegModel) -> f64| -> Pair { [f(legs[0]), f(legs[1])] };
+        let joint = |f: &dyn Fn(&LegModel, usize) -> f64| -> [Pair; 3] {
+            std::array::from_fn(|j| pair(&|l| f(l, j)))
+        };
+        Planar {
+            side: pair(&|l| l.links[2].d - l.links[1].d),
+            femur_a: pair(&|l| l.links[1].a),
+            coxa_d: pair(&|l| l.links[0].d),
+            l2: pair(&|l| l.links[2].a),
+            l3: pair(&|l| l.foot_offset),
+            theta_offset: joint(&|l, j| l.links[j].theta_offset),
+            lo: joint(&|l, j| l.links[j].limits.0),
+            hi: joint(&|l, j| l.links[j].limits.1),
+        }
+    }
+
+    /// Both legs' first candidates for feet at (x, y, z) in their leg frames {0}: the angles
+    /// by joint, and a bit per leg that is set where they are a solution within the joint
+    /// limits (clamped onto a limit within [`LIMIT_TOLERANCE_RAD`], as
+    /// [`LegModel::check_limits`] does).
+    #[inline(always)]
+    fn solve(&self, x: f64x2, y: f64x2, z: f64x2) -> (u32, [Pair; 3]) {
+        let c = self;
+        let v = f64x2::from;
+        let (one, zero) = (f64x2::ONE, f64x2::ZERO);
+        let e = v(c.side);
+        let r2 = x * x + y * y;
+        let mut ok = r2.sqrt().simd_ge(e.abs() * v([1.0 - 1e-12; 2])) & (x + y + z).is_finite();
+        let rho = (r2 - e * e).max(zero).sqrt();
+        let th1 = atan2(y * rho - x * e, x * rho + y * e);
+        let (u, w) = (rho - v(c.femur_a), z - v(c.coxa_d));
+        let (l2, l3) = (v(c.l2), v(c.l3));
+        let ci = (u * u + w * w - l2 * l2 - l3 * l3) / (v([2.0; 2]) * l2 * l3);
+        // Within rounding of full extension or full fold.
+        let snap = ci.abs().simd_gt(one) & ci.abs().simd_lt(v([1.0 + 1e-12; 2]));
+        let cos = snap.select(ci.simd_gt(zero).select(one, -one), ci);
+        ok &= cos.abs().simd_le(one);
+        // θ3 = acos c = atan2(sin, c), the sine as √((1 − c)(1 + c)), exact near the ends;
+        // the knee-up candidate has κ = −θ3 and θ2 = atan2(w b − u a, u b + w a).
+        let sin = ((one - cos) * (one + cos)).max(zero).sqrt();
+        let th3 = atan2(sin, cos);
+        let (a, b) = (-(l3 * sin), l2 + l3 * cos);
+        let th2 = atan2(w * b - u * a, u * b + w * a);
+        let mut q = [[0.0; 2]; 3];
+        for (j, th) in [th1, th2, th3].into_iter().enumerate() {
+            let angle = th - v(c.theta_offset[j]);
+            let (lo, hi) = (v(c.lo[j]), v(c.hi[j]));
+            let tol = v([LIMIT_TOLERANCE_RAD; 2]);
+            // An angle outside (−π, π] would need the scalar search's wrap.
+            ok &= angle.simd_gt(v([-PI; 2]))
+                & angle.simd_le(v([PI; 2]))
+                & angle.simd_ge(lo - tol)
+                & angle.simd_le(hi + tol);
+            q[j] = angle.max(lo).min(hi).to_array();
+        }
+        (ok.to_bitmask(), q)
+    }
+}
+
+/// One leg's first candidate for a foot at `p` in its leg frame {0}, the same arithmetic (and
+/// bits) as the pairs': `None` where the leg needs the full search.
+pub(crate) fn first_candidate(leg: &LegModel, p: &Vector3<f64>) -> Option<LegAngles> {
+    let s = f64x2::splat;
+    let (mask, q) = Planar::of([leg, leg]).solve(s(p.x), s(p.y), s(p.z));
+    (mask & 1 == 1).then(|| [q[0][0], q[1][0], q[2][0]])
 }
 
 /// The six legs' constants for [`SixLegs::solve`].
@@ -89,76 +164,32 @@ pub(crate) struct SixLegs {
 impl SixLegs {
     pub fn new(legs: &[LegModel; 6]) -> Self {
         let pairs = std::array::from_fn(|k| {
-            let pair =
-                |f: &dyn Fn(&LegModel) -> f64| -> Pair { [f(&legs[2 * k]), f(&legs[2 * k + 1])] };
-            let joint = |f: &dyn Fn(&LegModel, usize) -> f64| -> [Pair; 3] {
-                std::array::from_fn(|j| pair(&|l| f(l, j)))
-            };
+            let (a, b) = (&legs[2 * k], &legs[2 * k + 1]);
+            let pair = |f: &dyn Fn(&LegModel) -> f64| -> Pair { [f(a), f(b)] };
             LegPair {
                 rot_t: std::array::from_fn(|r| {
                     std::array::from_fn(|c| pair(&|l| l.mount.rotation.matrix()[(c, r)]))
                 }),
                 origin: std::array::from_fn(|r| pair(&|l| l.mount.translation.vector[r])),
-                side: pair(&|l| l.links[2].d - l.links[1].d),
-                femur_a: pair(&|l| l.links[1].a),
-                coxa_d: pair(&|l| l.links[0].d),
-                l2: pair(&|l| l.links[2].a),
-                l3: pair(&|l| l.foot_offset),
-                theta_offset: joint(&|l, j| l.links[j].theta_offset),
-                lo: joint(&|l, j| l.links[j].limits.0),
-                hi: joint(&|l, j| l.links[j].limits.1),
+                planar: Planar::of([a, b]),
             }
         });
         Self { pairs }
     }
 
     /// The first candidate of each leg for foot targets in the body frame: `Some` where it is
-    /// a solution within the joint limits (clamped onto a limit within
-    /// [`LIMIT_TOLERANCE_RAD`], as [`LegModel::check_limits`] does), `None` where the leg needs
-    /// the full search.
+    /// a solution within the joint limits, `None` where the leg needs the full search.
     pub fn solve(&self, targets: &[Vector3<f64>; 6]) -> [Option<LegAngles>; 6] {
         let mut out = [None; 6];
         for (k, c) in self.pairs.iter().enumerate() {
             let v = f64x2::from;
-            let (one, zero) = (f64x2::ONE, f64x2::ZERO);
             let target = |r: usize| v([targets[2 * k][r], targets[2 * k + 1][r]]);
             let d = [0, 1, 2].map(|r| target(r) - v(c.origin[r]));
             let turn = |r: usize| {
                 let m = &c.rot_t[r];
                 v(m[0]) * d[0] + v(m[1]) * d[1] + v(m[2]) * d[2]
             };
-            let (x, y, z) = (turn(0), turn(1), turn(2));
-            let e = v(c.side);
-            let r2 = x * x + y * y;
-            let mut ok = r2.sqrt().simd_ge(e.abs() * v([1.0 - 1e-12; 2])) & (x + y + z).is_finite();
-            let rho = (r2 - e * e).max(zero).sqrt();
-            let th1 = atan2(y * rho - x * e, x * rho + y * e);
-            let (u, w) = (rho - v(c.femur_a), z - v(c.coxa_d));
-            let (l2, l3) = (v(c.l2), v(c.l3));
-            let ci = (u * u + w * w - l2 * l2 - l3 * l3) / (v([2.0; 2]) * l2 * l3);
-            // Within rounding of full extension or full fold.
-            let snap = ci.abs().simd_gt(one) & ci.abs().simd_lt(v([1.0 + 1e-12; 2]));
-            let cos = snap.select(ci.simd_gt(zero).select(one, -one), ci);
-            ok &= cos.abs().simd_le(one);
-            // θ3 = acos c = atan2(sin, c), the sine as √((1 − c)(1 + c)), exact near the ends;
-            // the knee-up candidate has κ = −θ3 and θ2 = atan2(w b − u a, u b + w a).
-            let sin = ((one - cos) * (one + cos)).max(zero).sqrt();
-            let th3 = atan2(sin, cos);
-            let (a, b) = (-(l3 * sin), l2 + l3 * cos);
-            let th2 = atan2(w * b - u * a, u * b + w * a);
-            let mut q = [[0.0; 2]; 3];
-            for (j, th) in [th1, th2, th3].into_iter().enumerate() {
-                let angle = th - v(c.theta_offset[j]);
-                let (lo, hi) = (v(c.lo[j]), v(c.hi[j]));
-                let tol = v([LIMIT_TOLERANCE_RAD; 2]);
-                // An angle outside (−π, π] would need the scalar search's wrap.
-                ok &= angle.simd_gt(v([-PI; 2]))
-                    & angle.simd_le(v([PI; 2]))
-                    & angle.simd_ge(lo - tol)
-                    & angle.simd_le(hi + tol);
-                q[j] = angle.max(lo).min(hi).to_array();
-            }
-            let mask = ok.to_bitmask();
+            let (mask, q) = c.planar.solve(turn(0), turn(1), turn(2));
             for l in 0..2 {
                 out[2 * k + l] = (mask >> l & 1 == 1).then(|| [q[0][l], q[1][l], q[2][l]]);
             }
@@ -221,7 +252,7 @@ mod tests {
     }
 
     /// Around the normal positions, within a stride, every leg's first candidate is a solution
-    /// (the lanes answer, not the scalar search), and it is the scalar IK's to 1e-12 rad.
+    /// (the lanes answer, not the scalar search), and it is the search's to 1e-12 rad.
     #[test]
     fn the_lanes_solve_the_walking_workspace() {
         let r = Robot::seed();
@@ -230,7 +261,9 @@ mod tests {
             let q = SixLegs::new(r.legs()).solve(&feet);
             for (i, q) in q.iter().enumerate() {
                 let q = q.unwrap_or_else(|| panic!("leg {i} at ({dx}, {dy}, {dz}) fell back"));
-                let scalar = r.legs()[i].ik_body(&feet[i]).unwrap();
+                let leg = &r.legs()[i];
+                let p = leg.mount.inverse() * nalgebra::Point3::from(feet[i]);
+                let scalar = leg.ik_leg_search(&p.coords).unwrap();
                 for j in 0..3 {
                     assert!((q[j] - scalar[j]).abs() < 1e-12, "leg {i} joint {j}");
                 }

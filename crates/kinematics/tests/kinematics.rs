@@ -351,9 +351,10 @@ fn leg_odometry_recovers_a_known_body_motion() {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(1000))]
 
-    /// The six-at-once inverse kinematics against each leg's own, for foot targets around the
-    /// normal positions out to well beyond the reach (so that some legs fail): the same legs
-    /// solve, to the same angles within 1e-12 rad, and the others fail with the same error.
+    /// The six-at-once inverse kinematics against each leg's search over its candidates (in
+    /// the C library's arithmetic), for foot targets around the normal positions out to well
+    /// beyond the reach (so that some legs fail): the same legs solve, to the same angles within
+    /// 1e-12 rad, and the others fail with the same error.
     #[test]
     fn six_legs_at_once_agree_with_each_leg(
         offsets in prop::array::uniform6((-0.15..0.15f64, -0.15..0.15f64, -0.12..0.12f64)),
@@ -365,7 +366,9 @@ proptest! {
         });
         let each = r.ik_body_each(&feet);
         for (i, l) in LegId::ALL.iter().enumerate() {
-            match (&each[i], r.leg(*l).ik_body(&feet[i])) {
+            let leg = r.leg(*l);
+            let search = leg.ik_leg_search(&(leg.mount.inverse() * Point3::from(feet[i])).coords);
+            match (&each[i], search) {
                 (Ok(a), Ok(b)) => {
                     for j in 0..3 {
                         prop_assert!((a[j] - b[j]).abs() < 1e-12, "{l} joint {j}: {} vs {}", a[j], b[j]);
