@@ -176,8 +176,10 @@ impl std::fmt::Display for Report {
 /// Run the optimization with as many knots as `gait`'s profile, from the seed's square wave
 /// and (with five knots) from the seed's optimized profile, and keep the better result; each
 /// descent gets half of `max_evals` (a descent always evaluates its first simplex, so a tiny
-/// budget may be exceeded by that). `progress(evaluations so far, best cost so far)` is called
-/// after every batch.
+/// budget may be exceeded by that). Stability is a constraint on the answer too: when the better
+/// descent ends on a profile whose walk tips, the cheapest profile evaluated on the way that
+/// walked stably is returned instead (if there was one). `progress(evaluations so far, best
+/// cost so far)` is called after every batch.
 pub fn optimize(
     robot: &Robot,
     gait: &GaitConfig,
@@ -192,10 +194,11 @@ pub fn optimize(
         .map_err(|e| e.during("the reference walk (square wave)"))?;
     let k = Terms::weights_for(&reference.terms);
     // A profile that cannot walk (under the ground, diverging) is infinitely bad, not an error.
+    // With the cost, whether the walk kept the ZMP inside the support throughout.
     let cost = |x: &Vec<f64>| {
         measure(robot, gait, x, walk)
-            .map(|m| m.terms.weighted(&k).total())
-            .unwrap_or(f64::INFINITY)
+            .map(|m| (m.terms.weighted(&k).total(), m.terms.stability == 0.0))
+            .unwrap_or((f64::INFINITY, false))
     };
     // At least one descent runs (a budget of 0 is taken as 1).
     let max_evals = max_evals.max(1);
@@ -212,6 +215,9 @@ pub fn optimize(
         max_evals,
     };
     let mut best = f64::INFINITY;
+    // The cheapest profile seen that walked stably: the answer when a descent ends on one that
+    // tips (the penalty is a step of the knots, so a simplex can settle just past it).
+    let mut best_stable: Option<(Vec<f64>, f64)> = None;
     let mut done = 0;
     let mut iterations = 0;
     // Two starts: the seed's initial guess and the seed's own optimum (where it has as many
@@ -236,9 +242,14 @@ pub fn optimize(
             let x0 = here.as_ref().map_or(*from, |m| &m.x).clone();
             let run = nm.minimize_batch(
                 |xs: &[Vec<f64>], out: &mut Vec<f64>| {
-                    let costs: Vec<f64> = xs.par_iter().map(cost).collect();
-                    best = costs.iter().copied().fold(best, f64::min);
-                    out.extend(costs);
+                    let costs: Vec<(f64, bool)> = xs.par_iter().map(cost).collect();
+                    for (x, &(c, stable)) in xs.iter().zip(&costs) {
+                        best = best.min(c);
+                        if stable && best_stable.as_ref().is_none_or(|(_, b)| c < *b) {
+                            best_stable = Some((x.clone(), c));
+                        }
+                    }
+                    out.extend(costs.iter().map(|(c, _)| c));
                     done += xs.len();
                     progress(done, best);
                 },
@@ -257,8 +268,15 @@ pub fn optimize(
             m = Some(h);
         }
     }
-    let m = m.expect("at least one run of the optimizer");
-    let optimized = measure(robot, gait, &m.x, walk).map_err(|e| e.during("the optimized walk"))?;
+    let mut m = m.expect("at least one run of the optimizer");
+    let mut optimized =
+        measure(robot, gait, &m.x, walk).map_err(|e| e.during("the optimized walk"))?;
+    if optimized.terms.stability > 0.0
+        && let Some((x, f)) = best_stable
+    {
+        optimized = measure(robot, gait, &x, walk).map_err(|e| e.during("the optimized walk"))?;
+        (m.x, m.f) = (x, f);
+    }
     let seed_heights = seed;
     let seed =
         measure(robot, gait, &seed_heights, walk).map_err(|e| e.during("the seed's profile"))?;
