@@ -290,6 +290,7 @@ impl SpatialInertia {
 
     /// `[F; τ]` for `x = [a; ω̇]`: `[m a − h × ω̇; h × a + I ω̇]`, the product with
     /// [`SpatialInertia::matrix`].
+    #[inline(always)]
     fn apply(&self, x: &Vector6<f64>) -> Vector6<f64> {
         let a = x.fixed_rows::<3>(0);
         let w = x.fixed_rows::<3>(3);
@@ -319,11 +320,8 @@ fn contact_jacobian(r: &Vec3s, d: &Vec3s, rot: &Matrix3<f64>) -> Matrix6<f64> {
     // C = Rᵀ diag(d) R = Σᵢ dᵢ uᵢ uᵢᵀ, uᵢ the body-frame direction of world axis i (row i of R).
     let u: [Vector3<f64>; 3] = std::array::from_fn(|i| rot.row(i).transpose());
     let d = [d.x, d.y, d.z];
-    let entry = |p: usize, q: usize| {
-        (0..3).fold(Lanes::default(), |acc, i| {
-            acc + d[i] * Lanes::splat(u[i][p] * u[i][q])
-        })
-    };
+    let s = |i: usize, p: usize, q: usize| Lanes::splat(u[i][p] * u[i][q]);
+    let entry = |p: usize, q: usize| d[0] * s(0, p, q) + d[1] * s(1, p, q) + d[2] * s(2, p, q);
     let (xx, yy, zz) = (entry(0, 0), entry(1, 1), entry(2, 2));
     let (xy, xz, yz) = (entry(0, 1), entry(0, 2), entry(1, 2));
     let col = |x, y, z| Vec3s { x, y, z };
@@ -382,6 +380,18 @@ fn inverse_spd3(m: &Matrix3<f64>) -> Option<Matrix3<f64>> {
     ))
 }
 
+/// `A B`, written out (nalgebra's product of 3×3 matrices is not inlined here).
+#[inline(always)]
+fn mul3(a: &Matrix3<f64>, b: &Matrix3<f64>) -> Matrix3<f64> {
+    let mut m = Matrix3::zeros();
+    for j in 0..3 {
+        for i in 0..3 {
+            m[(i, j)] = a[(i, 0)] * b[(0, j)] + a[(i, 1)] * b[(1, j)] + a[(i, 2)] * b[(2, j)];
+        }
+    }
+    m
+}
+
 /// Solve `A x = b` for a symmetric positive-definite 6×6 `A` (lower triangle read) by block
 /// elimination on its 3×3 blocks: `A₁₁` and the Schur complement `S = A₂₂ − A₂₁ A₁₁⁻¹ A₁₂`,
 /// both inverted by cofactors. `A` is positive definite exactly when both are (Sylvester's
@@ -392,8 +402,8 @@ fn solve_spd6(a: &Matrix6<f64>, b: &Vector6<f64>) -> Option<Vector6<f64>> {
     let a21 = a.fixed_view::<3, 3>(3, 0).into_owned();
     let a22 = a.fixed_view::<3, 3>(3, 3).into_owned();
     let i11 = inverse_spd3(&a11)?;
-    let k = a21 * i11;
-    let s = a22 - k * a21.transpose();
+    let k = mul3(&a21, &i11);
+    let s = a22 - mul3(&k, &a21.transpose());
     let is = inverse_spd3(&s)?;
     let b1 = b.fixed_rows::<3>(0).into_owned();
     let b2 = b.fixed_rows::<3>(3).into_owned();
