@@ -15,7 +15,7 @@
 //! constraint holds. [`Solver::Numeric`] bisects on the feasibility predicate from a scan. Both
 //! also check the joint limits through the inverse kinematics, which has no closed form here.
 
-use hexapod_kinematics::nalgebra::{Point3, Rotation2, Vector2, Vector3};
+use hexapod_kinematics::nalgebra::{Rotation2, Vector2, Vector3};
 use hexapod_kinematics::{GaitCommand, LegId, Robot};
 use serde::{Deserialize, Serialize};
 
@@ -243,8 +243,7 @@ impl LegGeometry {
             // The search alone: a point beyond the limits, which the numeric solver probes
             // often, would pay for the lanes' closed form first and then for the search.
             let leg = self.robot.leg(id);
-            let in_leg = leg.mount.inverse() * Point3::from(target);
-            if leg.ik_leg_search(&in_leg.coords).is_err() {
+            if leg.ik_leg_search(&leg.to_leg_frame(&target)).is_err() {
                 return Some(Reason::JointLimit { leg: id, extreme });
             }
         }

@@ -623,7 +623,6 @@ impl Generator {
         }
     }
 
-    /// Advance by `dt` s under `cmd`.
     /// The stride ramped from the current command towards `cmd` over a tick of `dt`: its
     /// velocity vector and its rotation, each by at most its rate of change.
     fn ramped(&self, cmd: &GaitCommand, dt: f64) -> GaitCommand {
@@ -652,6 +651,7 @@ impl Generator {
         }
     }
 
+    /// Advance by `dt` s under `cmd`.
     pub fn step(&mut self, cmd: &GaitCommand, dt: f64) -> Result<&GaitOutput, GaitError> {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(GaitError::Period(dt));

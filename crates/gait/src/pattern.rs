@@ -134,4 +134,33 @@ mod tests {
             prop_assert_eq!(floor(x.trunc()), x.trunc().floor());
         }
     }
+
+    /// The edges: zeros (whose sign may differ), the integers about 2⁵², infinities, NaN.
+    #[test]
+    fn floor_at_the_edges() {
+        let big = 4_503_599_627_370_496.0_f64;
+        for x in [
+            0.5,
+            -0.5,
+            1.0,
+            -1.0,
+            f64::MIN_POSITIVE,
+            -f64::MIN_POSITIVE,
+            big - 0.5,
+            -(big - 0.5),
+            big,
+            -big,
+            big + 1.0,
+            -(big + 1.0),
+            f64::MAX,
+            f64::MIN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ] {
+            assert_eq!(floor(x).to_bits(), x.floor().to_bits(), "{x}");
+        }
+        assert_eq!(floor(0.0), 0.0);
+        assert_eq!(floor(-0.0), 0.0);
+        assert!(floor(f64::NAN).is_nan());
+    }
 }

@@ -294,12 +294,9 @@ impl LegModel {
     /// (eqs. 6.11–6.21). Of the two knee solutions the one inside the tibia's limits is taken
     /// (for the seed's legs only the knee-up one is).
     pub fn ik_leg(&self, target: &Vector3<f64>) -> Result<LegAngles, IkError> {
-        let leg = self.id;
-        if !target.iter().all(|v| v.is_finite()) {
-            return Err(IkError::NonFinite { leg });
-        }
         // The walking workspace's answer (foot outside the coxa axis, knee up, within the
-        // limits), as the six-leg lanes work it out, bit for bit; the full search otherwise.
+        // limits), as the six-leg lanes work it out, bit for bit; the full search otherwise
+        // (which also names a non-finite target).
         match crate::six::first_candidate(self, target) {
             Some(q) => Ok(q),
             None => self.ik_leg_search(target),
@@ -383,7 +380,17 @@ impl LegModel {
 
     /// Inverse kinematics from a foot target in the body frame.
     pub fn ik_body(&self, target: &Vector3<f64>) -> Result<LegAngles, IkError> {
-        self.ik_leg(&(self.mount.inverse() * Point3::from(*target)).coords)
+        self.ik_leg(&self.to_leg_frame(target))
+    }
+
+    /// A body-frame point in the leg frame {0}: `Rᵀ (p − t)` for the mount's rotation R and
+    /// origin t, in the order the six-leg lanes work it out (so the two give the same bits).
+    pub fn to_leg_frame(&self, p: &Vector3<f64>) -> Vector3<f64> {
+        let (r, d) = (
+            self.mount.rotation.matrix(),
+            p - self.mount.translation.vector,
+        );
+        Vector3::from_fn(|i, _| r[(0, i)] * d.x + r[(1, i)] * d.y + r[(2, i)] * d.z)
     }
 }
 

@@ -1,7 +1,7 @@
 //! The six legs' inverse kinematics side by side: the closed form of [`LegModel::ik_leg`] for
 //! its first candidate (foot outside the coxa axis, knee up — the walking workspace), computed
 //! for all six feet at once in SIMD lanes, with the arctangents in the lanes too (Cephes' rational
-//! approximation, within 2 ulp of the C library's) instead of one libm call per angle.
+//! approximation, within 2ε · max(|θ|, ¼) of the C library's) instead of one libm call per angle.
 //!
 //! A leg whose first candidate is not a solution (out of reach, too close, outside a joint
 //! limit, an angle needing a turn's wrap) is left to the scalar search, which also names what
@@ -18,7 +18,7 @@ use crate::model::{LIMIT_TOLERANCE_RAD, LegModel};
 /// Two legs' values, side by side.
 type Pair = [f64; 2];
 
-/// `atan2(y, x)` lane by lane, within a few ulp of the C library's: Cephes' rational
+/// `atan2(y, x)` lane by lane, within 2ε · max(|θ|, ¼) of the C library's: Cephes' rational
 /// approximation of the arctangent on [0, 0.66] after reducing to the first octant, as `wide`'s
 /// `atan2` (after Agner Fog's vector class library), but with the octant's ratio and the
 /// upper range's `(t − 1)/(t + 1)` formed as one division (of `min − max` and `min + max`,
@@ -205,8 +205,8 @@ mod tests {
     use proptest::prelude::*;
 
     proptest! {
-        /// The lanes' arctangent against the C library's, in every octant, near the octant
-        /// edges and the reduction's 0.66 boundary, and on the axes.
+        /// The lanes' arctangent against the C library's, at random angles in every quadrant
+        /// (the axes and the octant edges are the next test's).
         #[test]
         fn atan2_matches_the_c_library(
             r in prop::array::uniform2(1e-3f64..10.0),
@@ -262,8 +262,7 @@ mod tests {
             for (i, q) in q.iter().enumerate() {
                 let q = q.unwrap_or_else(|| panic!("leg {i} at ({dx}, {dy}, {dz}) fell back"));
                 let leg = &r.legs()[i];
-                let p = leg.mount.inverse() * nalgebra::Point3::from(feet[i]);
-                let scalar = leg.ik_leg_search(&p.coords).unwrap();
+                let scalar = leg.ik_leg_search(&leg.to_leg_frame(&feet[i])).unwrap();
                 for j in 0..3 {
                     assert!((q[j] - scalar[j]).abs() < 1e-12, "leg {i} joint {j}");
                 }

@@ -365,9 +365,15 @@ proptest! {
             r.normal_feet()[i] + Vector3::new(x, y, z)
         });
         let each = r.ik_body_each(&feet);
+        let first = r.ik_body_first(&feet);
         for (i, l) in LegId::ALL.iter().enumerate() {
             let leg = r.leg(*l);
-            let search = leg.ik_leg_search(&(leg.mount.inverse() * Point3::from(feet[i])).coords);
+            // Where the lanes answer, a leg alone answers the same, to the bit.
+            if let Some(q) = first[i] {
+                let alone = leg.ik_body(&feet[i]).unwrap();
+                prop_assert_eq!(q.map(f64::to_bits), alone.map(f64::to_bits), "{}", l);
+            }
+            let search = leg.ik_leg_search(&leg.to_leg_frame(&feet[i]));
             match (&each[i], search) {
                 (Ok(a), Ok(b)) => {
                     for j in 0..3 {

@@ -179,7 +179,8 @@ impl std::fmt::Display for Report {
 /// budget may be exceeded by that). Stability is a constraint on the answer too: when the better
 /// descent ends on a profile whose walk tips, the cheapest profile evaluated on the way that
 /// walked stably is returned instead (if there was one). `progress(evaluations so far, best
-/// cost so far)` is called after every batch.
+/// cost so far)` is called after every batch (the best of any profile, stable or not, so it
+/// can end below the cost of the answer).
 pub fn optimize(
     robot: &Robot,
     gait: &GaitConfig,
@@ -272,10 +273,10 @@ pub fn optimize(
     let mut optimized =
         measure(robot, gait, &m.x, walk).map_err(|e| e.during("the optimized walk"))?;
     if optimized.terms.stability > 0.0
-        && let Some((x, f)) = best_stable
+        && let Some((x, _)) = best_stable
     {
         optimized = measure(robot, gait, &x, walk).map_err(|e| e.during("the optimized walk"))?;
-        (m.x, m.f) = (x, f);
+        m.x = x;
     }
     let seed_heights = seed;
     let seed =

@@ -648,7 +648,7 @@ impl ThesisModel {
             floor,
         );
         // The links as mass points (SPEC §9's form): with p = P + R c and the proper acceleration
-        // R a′, Σ m x (z̈ + g) − Σ m z ẍ = Pₓ (R A)_z − h (R A)ₓ − (R L)_y for A = Σ m a′ and
+        // R a′, Σ m x (z̈ + g) − Σ m (z − floor) ẍ = Pₓ (R A)_z − h (R A)ₓ − (R L)_y for A = Σ m a′ and
         // L = Σ m c × a′, and likewise for y. Each leg's Newton and Euler laws give them from its
         // wrench: Σ m a = F_foot − F_leg→body, Σ m c × a = r_foot × F_foot − τ_leg→body − Σ (I ω̇ +
         // ω × I ω). Those accelerations were found at the old body acceleration; the change
@@ -748,7 +748,90 @@ impl ThesisModel {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use hexapod_kinematics::LegMotion;
+    use nalgebra::Point3;
     use proptest::prelude::*;
+
+    /// The step's ZMP against SPEC §9's sum over the 19 bodies as mass points, each link's
+    /// acceleration from the seed's own Newton–Euler pass at the step's final body acceleration
+    /// (so the correction for the solve's change of acceleration is checked too), over a yawed,
+    /// tilted tripod walk.
+    #[test]
+    fn the_zmp_is_the_nineteen_mass_points_zmp() {
+        let robot = Robot::seed();
+        let script = crate::scenarios::TripodScript::default();
+        let params = SimParams::default();
+        let (dt, g) = (params.dt_s, params.gravity_m_s2);
+        let q0 = robot.standing_angles().unwrap();
+        let pose = BodyPose::new(
+            Vector3::new(0.0, 0.0, robot.standing_height),
+            2.0,
+            0.03,
+            -0.02,
+        );
+        let mut sim = ThesisModel::new(robot.clone(), params, pose, q0).unwrap();
+        let mut checked = 0;
+        for k in 0..3000 {
+            let targets = script.joints(&robot, k as f64 * dt).unwrap();
+            let (q, qd) = (sim.angle, sim.rate);
+            let (p0, rot, omega) = (
+                sim.position,
+                *sim.orientation.to_rotation_matrix().matrix(),
+                sim.omega,
+            );
+            let s = *sim.step(&targets).unwrap();
+            // (Past the first landing, when the feet carry the robot.)
+            if k < 400 || k % 37 != 0 {
+                continue;
+            }
+            let a_p = sim.accel.fixed_rows::<3>(0).into_owned();
+            let w_dot = sim.accel.fixed_rows::<3>(3).into_owned();
+            let grav = Vector3::new(0.0, 0.0, -g);
+            let mut sums = ZmpSums::default();
+            let b = &robot.body;
+            sums.add(
+                &MassPoint {
+                    mass: b.mass,
+                    position: p0 + rot * b.com,
+                    accel: rot * (a_p + w_dot.cross(&b.com) + omega.cross(&omega.cross(&b.com)))
+                        + grav,
+                },
+                g,
+                0.0,
+            );
+            let body = FrameMotion {
+                omega,
+                omega_dot: w_dot,
+                accel: a_p,
+            };
+            for (n, leg) in robot.legs().iter().enumerate() {
+                let motion = LegMotion {
+                    q: [q[0].0[n], q[1].0[n], q[2].0[n]],
+                    qd: [qd[0].0[n], qd[1].0[n], qd[2].0[n]],
+                    qdd: std::array::from_fn(|j| (sim.rate[j].0[n] - qd[j].0[n]) / dt),
+                };
+                let d = robot.leg_dynamics(leg.id, &motion, &body, &Vector3::zeros());
+                let frames = leg.frames(&motion.q);
+                for j in 0..3 {
+                    let m = &leg.links[j].mass;
+                    let c = (leg.mount * (frames.links[j] * Point3::from(m.com))).coords;
+                    sums.add(
+                        &MassPoint {
+                            mass: m.mass,
+                            position: p0 + rot * c,
+                            accel: rot * d.link_com_accel[j] + grav,
+                        },
+                        g,
+                        0.0,
+                    );
+                }
+            }
+            let (want, got) = (sums.point(g).unwrap(), s.zmp.unwrap());
+            assert!((want - got).norm() < 1e-10, "step {k}: {got} vs {want}");
+            checked += 1;
+        }
+        assert!(checked > 60);
+    }
 
     proptest! {
         /// The block solve against nalgebra's Cholesky on random SPD matrices scaled like the
