@@ -47,7 +47,11 @@ impl<const W: usize> Neg for Lanes<W> {
     type Output = Lanes<W>;
     #[inline(always)]
     fn neg(self) -> Lanes<W> {
-        Lanes(self.0.map(|v| -v))
+        let mut r = self.0;
+        for v in &mut r {
+            *v = -*v;
+        }
+        Lanes(r)
     }
 }
 
@@ -60,7 +64,9 @@ impl<const W: usize> Lanes<W> {
     /// Lanes `start .. start + C`.
     #[inline(always)]
     pub fn chunk<const C: usize>(&self, start: usize) -> Lanes<C> {
-        Lanes(std::array::from_fn(|i| self.0[start + i]))
+        let mut r = [0.0; C];
+        r.copy_from_slice(&self.0[start..start + C]);
+        Lanes(r)
     }
 
     /// Overwrite lanes `start .. start + C`.
@@ -297,7 +303,8 @@ impl<const W: usize> Mat3s<W> {
     /// Lanes `start .. start + C`.
     #[inline(always)]
     pub fn chunk<const C: usize>(&self, start: usize) -> Mat3s<C> {
-        Mat3s(self.0.each_ref().map(|c| c.chunk(start)))
+        let [x, y, z] = &self.0;
+        Mat3s([x.chunk(start), y.chunk(start), z.chunk(start)])
     }
 
     /// `M v`.

@@ -18,9 +18,32 @@ use hexapod_kinematics::{FrameMotion, LegModel};
 use crate::lanes::{Lanes, Mat3s, N, Sym3s, Vec3s};
 use crate::thesis::SpatialInertia;
 
-/// Legs computed side by side in the long chains of the pass: two, whose vectors fit the CPU's
-/// registers (six spill theirs to memory at every operation).
-const W: usize = 2;
+/// How the long chains of the pass split the six legs: into chunks whose vectors fit the CPU's
+/// sixteen vector registers (six legs at once spill theirs to memory at every operation). With
+/// 128-bit vectors (SSE2, x86-64's baseline) a chunk is two legs, with 256-bit (AVX) four and
+/// then two. The arithmetic is the same either way, so are the bits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Chunks {
+    Twos,
+    FourTwo,
+}
+
+/// Call the free function `$f::<C>(first leg, args…)` for each chunk.
+macro_rules! chunked {
+    ($chunks:expr, $f:ident, $($arg:expr),*) => {
+        match $chunks {
+            Chunks::Twos => {
+                $f::<2>(0, $($arg),*);
+                $f::<2>(2, $($arg),*);
+                $f::<2>(4, $($arg),*);
+            }
+            Chunks::FourTwo => {
+                $f::<4>(0, $($arg),*);
+                $f::<2>(4, $($arg),*);
+            }
+        }
+    };
+}
 
 /// The six legs' constants as the fused pass uses them.
 #[derive(Debug, Clone, Copy)]
@@ -106,53 +129,72 @@ impl Legs {
     /// columns directly: with `b₁ = cos α c₁ + sin α c₂` and `z = cos α c₂ − sin α c₁` the
     /// child's columns are `(cos θ c₀ + sin θ b₁, cos θ b₁ − sin θ c₀, z)` and its origin is
     /// the parent's plus `a c₀ + d z`.
-    pub fn kinematics(&self, q: &[Lanes; 3], qd: &[Lanes; 3], out: &mut LegsKinematics) {
-        // Legs s .. s + W at a time.
-        for s in (0..N).step_by(W) {
-            let theta: [Lanes<W>; 3] =
-                std::array::from_fn(|k| q[k].chunk(s) + self.links[k].theta_offset.chunk(s));
-            let rate: [Lanes<W>; 3] = std::array::from_fn(|k| qd[k].chunk(s));
-            let (sin0, cos0) = theta[0].sin_cos();
-            let (sin1, cos1) = theta[1].sin_cos();
-            let (sin2, cos2) = theta[2].sin_cos();
-            let (sin, cos) = ([sin0, sin1, sin2], [cos0, cos1, cos2]);
-            let [mut c0, mut c1, mut c2] = self.mount_rot.chunk::<W>(s).0;
-            let mut origin = self.mount_pos.chunk::<W>(s);
-            let mut axes = [Vec3s::<W>::default(); 3];
-            let mut origins = [Vec3s::<W>::default(); 3];
-            for k in 0..3 {
-                let c = &self.links[k];
-                let (cos_alpha, sin_alpha) = (c.cos_alpha.chunk(s), c.sin_alpha.chunk(s));
-                let b1 = c1 * cos_alpha + c2 * sin_alpha;
-                let z = c2 * cos_alpha - c1 * sin_alpha;
-                let x = c0 * cos[k] + b1 * sin[k];
-                let y = b1 * cos[k] - c0 * sin[k];
-                origin += c0 * c.a.chunk(s) + z * c.d.chunk(s);
-                let rot = Mat3s([x, y, z]);
-                out.axis[k].set_chunk(s, &z);
-                out.origin[k].set_chunk(s, &origin);
-                out.com[k].set_chunk(s, &(origin + rot.mul_vec(&c.com.chunk(s))));
-                out.inertia[k].set_chunk(s, &rot.similarity(&c.inertia.chunk(s)));
-                (axes[k], origins[k]) = (z, origin);
-                (c0, c1, c2) = (x, y, z);
-            }
-            let foot = origin + c0 * self.foot_offset.chunk(s);
-            let mut foot_velocity = Vec3s::<W>::default();
-            for k in 0..3 {
-                foot_velocity += axes[k].cross(&(foot - origins[k])) * rate[k];
-            }
-            out.foot.set_chunk(s, &foot);
-            out.foot_velocity.set_chunk(s, &foot_velocity);
-        }
+    #[inline(always)]
+    pub fn kinematics(
+        &self,
+        chunks: Chunks,
+        q: &[Lanes; 3],
+        qd: &[Lanes; 3],
+        out: &mut LegsKinematics,
+    ) {
+        chunked!(chunks, kinematics_chunk, self, q, qd, out);
     }
+}
+
+/// [`Legs::kinematics`] of legs `s .. s + C`.
+#[inline(always)]
+fn kinematics_chunk<const C: usize>(
+    s: usize,
+    legs: &Legs,
+    q: &[Lanes; 3],
+    qd: &[Lanes; 3],
+    out: &mut LegsKinematics,
+) {
+    let l = &legs.links;
+    let theta = |k: usize| q[k].chunk::<C>(s) + l[k].theta_offset.chunk(s);
+    let rate: [Lanes<C>; 3] = [qd[0].chunk(s), qd[1].chunk(s), qd[2].chunk(s)];
+    let (sin0, cos0) = theta(0).sin_cos();
+    let (sin1, cos1) = theta(1).sin_cos();
+    let (sin2, cos2) = theta(2).sin_cos();
+    let (sin, cos) = ([sin0, sin1, sin2], [cos0, cos1, cos2]);
+    let [mut c0, mut c1, mut c2] = legs.mount_rot.chunk::<C>(s).0;
+    let mut origin = legs.mount_pos.chunk::<C>(s);
+    let mut axes = [Vec3s::<C>::default(); 3];
+    let mut origins = [Vec3s::<C>::default(); 3];
+    for k in 0..3 {
+        let c = &legs.links[k];
+        let (cos_alpha, sin_alpha) = (c.cos_alpha.chunk(s), c.sin_alpha.chunk(s));
+        let b1 = c1 * cos_alpha + c2 * sin_alpha;
+        let z = c2 * cos_alpha - c1 * sin_alpha;
+        let x = c0 * cos[k] + b1 * sin[k];
+        let y = b1 * cos[k] - c0 * sin[k];
+        origin += c0 * c.a.chunk(s) + z * c.d.chunk(s);
+        let rot = Mat3s([x, y, z]);
+        out.axis[k].set_chunk(s, &z);
+        out.origin[k].set_chunk(s, &origin);
+        out.com[k].set_chunk(s, &(origin + rot.mul_vec(&c.com.chunk(s))));
+        out.inertia[k].set_chunk(s, &rot.similarity(&c.inertia.chunk(s)));
+        (axes[k], origins[k]) = (z, origin);
+        (c0, c1, c2) = (x, y, z);
+    }
+    let foot = origin + c0 * legs.foot_offset.chunk(s);
+    let mut foot_velocity = Vec3s::<C>::default();
+    for k in 0..3 {
+        foot_velocity += axes[k].cross(&(foot - origins[k])) * rate[k];
+    }
+    out.foot.set_chunk(s, &foot);
+    out.foot_velocity.set_chunk(s, &foot_velocity);
 }
 
 impl LegsKinematics {
     /// Newton–Euler with the joint rates and accelerations `qd`, `qdd`, the body's motion
     /// `body` (body frame, proper acceleration of its origin) and the ground's force on each
     /// foot `foot_force` (body frame).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     pub fn dynamics(
         &self,
+        chunks: Chunks,
         legs: &Legs,
         qd: &[Lanes; 3],
         qdd: &[Lanes; 3],
@@ -160,100 +202,39 @@ impl LegsKinematics {
         foot_force: &Vec3s,
         out: &mut LegsWrench,
     ) {
-        // Legs s .. s + W at a time.
-        for s in (0..N).step_by(W) {
-            // Outward: angular velocity and acceleration of each link, acceleration of its origin
-            // (fixed in the parent link) and of its centre of mass; the inertial force and moment.
-            let mut omega = Vec3s::<W>::splat(&body.omega);
-            let mut omega_dot = Vec3s::<W>::splat(&body.omega_dot);
-            let mut accel = Vec3s::<W>::splat(&body.accel);
-            let mut prev_origin = Vec3s::<W>::default();
-            let mut force = [Vec3s::<W>::default(); 3];
-            let mut moment = [Vec3s::<W>::default(); 3];
-            for k in 0..3 {
-                let rate = qd[k].chunk::<W>(s);
-                let rate_dot = qdd[k].chunk::<W>(s);
-                let origin = self.origin[k].chunk::<W>(s);
-                let axis = self.axis[k].chunk::<W>(s);
-                let p = origin - prev_origin;
-                accel += omega_dot.cross(&p) + omega.cross(&omega.cross(&p));
-                let spin = axis * rate;
-                omega_dot += axis * rate_dot + omega.cross(&spin);
-                omega += spin;
-                let r = self.com[k].chunk::<W>(s) - origin;
-                let ac = accel + omega_dot.cross(&r) + omega.cross(&omega.cross(&r));
-                force[k] = ac * legs.links[k].mass.chunk(s);
-                let inertia = self.inertia[k].chunk::<W>(s);
-                moment[k] = inertia.mul_vec(&omega_dot) + omega.cross(&inertia.mul_vec(&omega));
-                prev_origin = origin;
-            }
-            out.spin.set_chunk(s, &(moment[0] + moment[1] + moment[2]));
-            // Inward: the force and moment (about the link origin) each link receives from its
-            // parent; at the tip the foot pushes on the ground with −foot_force.
-            let mut f_next = -foot_force.chunk::<W>(s);
-            let mut n_next = Vec3s::<W>::default();
-            let mut next_origin = self.foot.chunk::<W>(s);
-            for k in (0..3).rev() {
-                let origin = self.origin[k].chunk::<W>(s);
-                let f = force[k] + f_next;
-                let n = moment[k]
-                    + n_next
-                    + (self.com[k].chunk::<W>(s) - origin).cross(&force[k])
-                    + (next_origin - origin).cross(&f_next);
-                out.torques[k].set_chunk(s, &n.dot(&self.axis[k].chunk::<W>(s)));
-                f_next = f;
-                n_next = n;
-                next_origin = origin;
-            }
-            // The body gives the coxa f₁, n₁ at the coxa origin; the leg's action on the body is
-            // their opposite, here about the body origin.
-            out.force.set_chunk(s, &-f_next);
-            out.torque
-                .set_chunk(s, &-(n_next + next_origin.cross(&f_next)));
-        }
+        chunked!(
+            chunks,
+            dynamics_chunk,
+            self,
+            legs,
+            qd,
+            qdd,
+            body,
+            foot_force,
+            out
+        );
     }
 
     /// The links of all legs as one rigid body about the body origin; and the part of its
     /// rotational inertia that is the links' as mass points, `Σ m (cᵀc 1 − c cᵀ)`, by which the
     /// links' `Σ m c × a` changes with the body's angular acceleration (`Σ m c × (ω̇ × c)`).
-    pub fn inertia(&self, legs: &Legs) -> (SpatialInertia, Matrix3<f64>) {
+    #[inline(always)]
+    pub fn inertia(&self, chunks: Chunks, legs: &Legs) -> (SpatialInertia, Matrix3<f64>) {
         // Each leg's sum over its links, then the sum over the legs.
         let mut mass = Lanes::<N>::default();
         let mut moment = Vec3s::<N>::default();
         let mut inertia = Sym3s::<N>::default();
         let mut points = Sym3s::<N>::default();
-        for s in (0..N).step_by(W) {
-            let mut leg_mass = Lanes::<W>::default();
-            let mut leg_moment = Vec3s::<W>::default();
-            let mut leg_points = Sym3s::<W>::default();
-            let mut leg_spin = Sym3s::<W>::default();
-            for k in 0..3 {
-                let m = legs.links[k].mass.chunk::<W>(s);
-                let c = self.com[k].chunk::<W>(s);
-                let mc = c * m;
-                leg_mass = leg_mass + m;
-                leg_moment += mc;
-                // m (cᵀc 1 − c cᵀ): m (c_y² + c_z²) and so on on the diagonal, −m c_y c_z and so
-                // on off it.
-                let (xx, yy, zz) = (mc.x * c.x, mc.y * c.y, mc.z * c.z);
-                leg_points.diag += Vec3s {
-                    x: yy + zz,
-                    y: xx + zz,
-                    z: xx + yy,
-                };
-                leg_points.off = leg_points.off
-                    - Vec3s {
-                        x: mc.y * c.z,
-                        y: mc.x * c.z,
-                        z: mc.x * c.y,
-                    };
-                leg_spin += self.inertia[k].chunk(s);
-            }
-            mass.set_chunk(s, &leg_mass);
-            moment.set_chunk(s, &leg_moment);
-            points.set_chunk(s, &leg_points);
-            inertia.set_chunk(s, &(leg_points + leg_spin));
-        }
+        chunked!(
+            chunks,
+            inertia_chunk,
+            self,
+            legs,
+            &mut mass,
+            &mut moment,
+            &mut inertia,
+            &mut points
+        );
         let whole = SpatialInertia {
             mass: mass.sum(),
             moment: moment.sum(),
@@ -261,6 +242,112 @@ impl LegsKinematics {
         };
         (whole, points.sum())
     }
+}
+
+/// [`LegsKinematics::dynamics`] of legs `s .. s + C`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn dynamics_chunk<const C: usize>(
+    s: usize,
+    kin: &LegsKinematics,
+    legs: &Legs,
+    qd: &[Lanes; 3],
+    qdd: &[Lanes; 3],
+    body: &FrameMotion,
+    foot_force: &Vec3s,
+    out: &mut LegsWrench,
+) {
+    // Outward: angular velocity and acceleration of each link, acceleration of its origin
+    // (fixed in the parent link) and of its centre of mass; the inertial force and moment.
+    let mut omega = Vec3s::<C>::splat(&body.omega);
+    let mut omega_dot = Vec3s::<C>::splat(&body.omega_dot);
+    let mut accel = Vec3s::<C>::splat(&body.accel);
+    let mut prev_origin = Vec3s::<C>::default();
+    let mut force = [Vec3s::<C>::default(); 3];
+    let mut moment = [Vec3s::<C>::default(); 3];
+    for k in 0..3 {
+        let rate = qd[k].chunk::<C>(s);
+        let rate_dot = qdd[k].chunk::<C>(s);
+        let origin = kin.origin[k].chunk::<C>(s);
+        let axis = kin.axis[k].chunk::<C>(s);
+        let p = origin - prev_origin;
+        accel += omega_dot.cross(&p) + omega.cross(&omega.cross(&p));
+        let spin = axis * rate;
+        omega_dot += axis * rate_dot + omega.cross(&spin);
+        omega += spin;
+        let r = kin.com[k].chunk::<C>(s) - origin;
+        let ac = accel + omega_dot.cross(&r) + omega.cross(&omega.cross(&r));
+        force[k] = ac * legs.links[k].mass.chunk(s);
+        let inertia = kin.inertia[k].chunk::<C>(s);
+        moment[k] = inertia.mul_vec(&omega_dot) + omega.cross(&inertia.mul_vec(&omega));
+        prev_origin = origin;
+    }
+    out.spin.set_chunk(s, &(moment[0] + moment[1] + moment[2]));
+    // Inward: the force and moment (about the link origin) each link receives from its
+    // parent; at the tip the foot pushes on the ground with −foot_force.
+    let mut f_next = -foot_force.chunk::<C>(s);
+    let mut n_next = Vec3s::<C>::default();
+    let mut next_origin = kin.foot.chunk::<C>(s);
+    for k in (0..3).rev() {
+        let origin = kin.origin[k].chunk::<C>(s);
+        let f = force[k] + f_next;
+        let n = moment[k]
+            + n_next
+            + (kin.com[k].chunk::<C>(s) - origin).cross(&force[k])
+            + (next_origin - origin).cross(&f_next);
+        out.torques[k].set_chunk(s, &n.dot(&kin.axis[k].chunk::<C>(s)));
+        f_next = f;
+        n_next = n;
+        next_origin = origin;
+    }
+    // The body gives the coxa f₁, n₁ at the coxa origin; the leg's action on the body is
+    // their opposite, here about the body origin.
+    out.force.set_chunk(s, &-f_next);
+    out.torque
+        .set_chunk(s, &-(n_next + next_origin.cross(&f_next)));
+}
+
+/// [`LegsKinematics::inertia`]'s sums over the links of legs `s .. s + C`.
+#[inline(always)]
+fn inertia_chunk<const C: usize>(
+    s: usize,
+    kin: &LegsKinematics,
+    legs: &Legs,
+    mass: &mut Lanes,
+    moment: &mut Vec3s,
+    inertia: &mut Sym3s,
+    points: &mut Sym3s,
+) {
+    let mut leg_mass = Lanes::<C>::default();
+    let mut leg_moment = Vec3s::<C>::default();
+    let mut leg_points = Sym3s::<C>::default();
+    let mut leg_spin = Sym3s::<C>::default();
+    for k in 0..3 {
+        let m = legs.links[k].mass.chunk::<C>(s);
+        let c = kin.com[k].chunk::<C>(s);
+        let mc = c * m;
+        leg_mass = leg_mass + m;
+        leg_moment += mc;
+        // m (cᵀc 1 − c cᵀ): m (c_y² + c_z²) and so on on the diagonal, −m c_y c_z and so
+        // on off it.
+        let (xx, yy, zz) = (mc.x * c.x, mc.y * c.y, mc.z * c.z);
+        leg_points.diag += Vec3s {
+            x: yy + zz,
+            y: xx + zz,
+            z: xx + yy,
+        };
+        leg_points.off = leg_points.off
+            - Vec3s {
+                x: mc.y * c.z,
+                y: mc.x * c.z,
+                z: mc.x * c.y,
+            };
+        leg_spin += kin.inertia[k].chunk(s);
+    }
+    mass.set_chunk(s, &leg_mass);
+    moment.set_chunk(s, &leg_moment);
+    points.set_chunk(s, &leg_points);
+    inertia.set_chunk(s, &(leg_points + leg_spin));
 }
 
 #[cfg(test)]
@@ -300,12 +387,43 @@ mod tests {
                 let f = Vector3::new(0.7 * (t + n as f64).cos(), -1.1, 6.0 + t.sin());
                 foot_force.set(n, &f);
             }
-            let mut kin = LegsKinematics::default();
             let lanes = |a: &[[f64; 3]; 6]| crate::lanes::by_joint(|i, j| a[i][j]);
-            legs.kinematics(&lanes(&q), &lanes(&qd), &mut kin);
-            let mut w = LegsWrench::default();
             let (qd_l, qdd_l) = (lanes(&qd), lanes(&qdd));
-            kin.dynamics(&legs, &qd_l, &qdd_l, &body, &foot_force, &mut w);
+            let pass = |chunks| {
+                let mut kin = LegsKinematics::default();
+                legs.kinematics(chunks, &lanes(&q), &qd_l, &mut kin);
+                let mut w = LegsWrench::default();
+                kin.dynamics(chunks, &legs, &qd_l, &qdd_l, &body, &foot_force, &mut w);
+                let inertia = kin.inertia(chunks, &legs);
+                (kin, w, inertia)
+            };
+            let (kin, w, (whole, points)) = pass(Chunks::Twos);
+            // Four and two legs at a time: the same operations, the same bits.
+            let (kin4, w4, (whole4, points4)) = pass(Chunks::FourTwo);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            for k in 0..3 {
+                assert_eq!(bits(&w.torques[k].0), bits(&w4.torques[k].0));
+                assert_eq!(kin.com[k], kin4.com[k]);
+                assert_eq!(kin.inertia[k], kin4.inertia[k]);
+            }
+            for (a, b) in [
+                (w.force, w4.force),
+                (w.torque, w4.torque),
+                (w.spin, w4.spin),
+            ] {
+                assert_eq!(a, b);
+                assert_eq!(bits(&a.x.0), bits(&b.x.0));
+            }
+            assert_eq!(
+                (kin.foot, kin.foot_velocity),
+                (kin4.foot, kin4.foot_velocity)
+            );
+            assert_eq!(
+                bits(whole.inertia.as_slice()),
+                bits(whole4.inertia.as_slice())
+            );
+            assert_eq!(bits(points.as_slice()), bits(points4.as_slice()));
+            assert_eq!(whole.moment, whole4.moment);
 
             // A change of the body's angular acceleration moves the links' Σ m c × a by
             // the links' mass-point inertia times δ: the reference's accelerations at ω̇ and at ω̇ + δ.
@@ -331,7 +449,7 @@ mod tests {
                     moment_change += kin.com[j].get(n).cross(&da) * leg.links[j].mass.mass;
                 }
             }
-            let pm = kin.inertia(&legs).1 * delta;
+            let pm = points * delta;
             assert!(
                 (pm - moment_change).norm() < 1e-12,
                 "{pm} vs {moment_change}"

@@ -41,7 +41,7 @@ use hexapod_kinematics::{
 
 use crate::contact::{ContactParams, ContactPhase, FootContact};
 use crate::lanes::{Lanes, Vec3s, by_joint};
-use crate::legs::{Legs, LegsKinematics, LegsWrench};
+use crate::legs::{Chunks, Legs, LegsKinematics, LegsWrench};
 use crate::servo::{ServoParams, ServoStep};
 
 /// Simulation parameters: step, gravity, servo and contact models.
@@ -266,6 +266,21 @@ pub struct ThesisModel {
     state: SimState,
 }
 
+/// The linear and angular halves of a spatial vector, and the vector from its halves (written
+/// out: nalgebra's views copy element by element through an iterator that is not inlined).
+#[inline(always)]
+fn halves(v: &Vector6<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    (
+        Vector3::new(v[0], v[1], v[2]),
+        Vector3::new(v[3], v[4], v[5]),
+    )
+}
+
+#[inline(always)]
+fn join(a: &Vector3<f64>, b: &Vector3<f64>) -> Vector6<f64> {
+    Vector6::new(a.x, a.y, a.z, b.x, b.y, b.z)
+}
+
 fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
 }
@@ -292,11 +307,10 @@ impl SpatialInertia {
     /// [`SpatialInertia::matrix`].
     #[inline(always)]
     fn apply(&self, x: &Vector6<f64>) -> Vector6<f64> {
-        let a = x.fixed_rows::<3>(0);
-        let w = x.fixed_rows::<3>(3);
+        let (a, w) = halves(x);
         let f = a * self.mass - self.moment.cross(&w);
-        let t = self.moment.cross(&a) + self.inertia * w;
-        Vector6::new(f.x, f.y, f.z, t.x, t.y, t.z)
+        let t = self.moment.cross(&a) + mul3v(&self.inertia, &w);
+        join(&f, &t)
     }
 
     /// The 6×6 matrix mapping `[a; ω̇]` to `[F; τ]` (no velocity terms).
@@ -316,9 +330,11 @@ impl SpatialInertia {
 /// axes with diagonal `d` and `rot` is world ← body: J maps the body twist to the foot point's
 /// velocity, `J = [I, −[r]×]`, so `Jᵀ C J = [[C, −C[r]×], [[r]× C, −[r]× C [r]×]]` with `C` in
 /// body axes.
+#[inline(always)]
 fn contact_jacobian(r: &Vec3s, d: &Vec3s, rot: &Matrix3<f64>) -> Matrix6<f64> {
     // C = Rᵀ diag(d) R = Σᵢ dᵢ uᵢ uᵢᵀ, uᵢ the body-frame direction of world axis i (row i of R).
-    let u: [Vector3<f64>; 3] = std::array::from_fn(|i| rot.row(i).transpose());
+    let row = |i: usize| Vector3::new(rot[(i, 0)], rot[(i, 1)], rot[(i, 2)]);
+    let u = [row(0), row(1), row(2)];
     let d = [d.x, d.y, d.z];
     let s = |i: usize, p: usize, q: usize| Lanes::splat(u[i][p] * u[i][q]);
     let entry = |p: usize, q: usize| d[0] * s(0, p, q) + d[1] * s(1, p, q) + d[2] * s(2, p, q);
@@ -349,6 +365,7 @@ fn contact_jacobian(r: &Vec3s, d: &Vec3s, rot: &Matrix3<f64>) -> Matrix6<f64> {
 
 /// Inverse of a symmetric 3×3 matrix if it is positive definite (Sylvester's criterion on
 /// its leading minors), by cofactors.
+#[inline(always)]
 fn inverse_spd3(m: &Matrix3<f64>) -> Option<Matrix3<f64>> {
     let minor2 = m[(0, 0)] * m[(1, 1)] - m[(0, 1)] * m[(0, 1)];
     let cof = Matrix3::new(
@@ -392,21 +409,30 @@ fn mul3(a: &Matrix3<f64>, b: &Matrix3<f64>) -> Matrix3<f64> {
     m
 }
 
+/// `A v`, written out.
+#[inline(always)]
+fn mul3v(a: &Matrix3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(
+        a[(0, 0)] * v.x + a[(0, 1)] * v.y + a[(0, 2)] * v.z,
+        a[(1, 0)] * v.x + a[(1, 1)] * v.y + a[(1, 2)] * v.z,
+        a[(2, 0)] * v.x + a[(2, 1)] * v.y + a[(2, 2)] * v.z,
+    )
+}
+
 /// Solve `A x = b` for a symmetric positive-definite 6×6 `A` (lower triangle read) by block
 /// elimination on its 3×3 blocks: `A₁₁` and the Schur complement `S = A₂₂ − A₂₁ A₁₁⁻¹ A₁₂`,
 /// both inverted by cofactors. `A` is positive definite exactly when both are (Sylvester's
 /// criterion), so `None` when it is not. Two divisions and short dependency chains, where a
 /// Cholesky factorization needs six dependent square roots and divisions.
+#[inline(always)]
 fn solve_spd6(a: &Matrix6<f64>, b: &Vector6<f64>) -> Option<Vector6<f64>> {
-    let a11 = a.fixed_view::<3, 3>(0, 0).into_owned();
-    let a21 = a.fixed_view::<3, 3>(3, 0).into_owned();
-    let a22 = a.fixed_view::<3, 3>(3, 3).into_owned();
+    let block = |r: usize, c: usize| Matrix3::from_fn(|i, j| a[(r + i, c + j)]);
+    let (a11, a21, a22) = (block(0, 0), block(3, 0), block(3, 3));
     let i11 = inverse_spd3(&a11)?;
     let k = mul3(&a21, &i11);
     let s = a22 - mul3(&k, &a21.transpose());
     let is = inverse_spd3(&s)?;
-    let b1 = b.fixed_rows::<3>(0).into_owned();
-    let b2 = b.fixed_rows::<3>(3).into_owned();
+    let (b1, b2) = halves(b);
     let x2 = is * (b2 - k * b1);
     let x1 = i11 * (b1 - a21.transpose() * x2);
     Some(Vector6::new(x1.x, x1.y, x1.z, x2.x, x2.y, x2.z))
@@ -496,7 +522,27 @@ impl ThesisModel {
     }
 
     /// Advance one step of `dt_s` with the given joint targets (rad).
+    ///
+    /// On a CPU with AVX2 the step runs a build of itself for 256-bit vectors (the legs four
+    /// and two at a time instead of two, two and two); the arithmetic is the same, so are the
+    /// bits (tested), and a log replays the same on either kind of machine.
     pub fn step(&mut self, targets: &JointAngles) -> Result<&SimState, SimError> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            return unsafe { self.step_avx2(targets) };
+        }
+        self.step_with(Chunks::Twos, targets)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn step_avx2(&mut self, targets: &JointAngles) -> Result<&SimState, SimError> {
+        self.step_with(Chunks::FourTwo, targets)
+    }
+
+    #[inline(always)]
+    fn step_with(&mut self, chunks: Chunks, targets: &JointAngles) -> Result<&SimState, SimError> {
         for l in LegId::ALL {
             if targets[l.index()].iter().any(|a| !a.is_finite()) {
                 return Err(SimError::InvalidTarget { leg: l });
@@ -510,11 +556,10 @@ impl ThesisModel {
         let omega = self.omega;
         let base = FrameMotion {
             omega,
-            omega_dot: self.accel.fixed_rows::<3>(3).into_owned(),
-            accel: self.accel.fixed_rows::<3>(0).into_owned(),
+            omega_dot: halves(&self.accel).1,
+            accel: halves(&self.accel).0,
         };
 
-        let mut wrench = Vector6::zeros();
         let mut foot_positions = [Vector3::zeros(); 6];
         let mut foot_forces = [Vector3::zeros(); 6];
         let mut in_contact = [false; 6];
@@ -540,7 +585,7 @@ impl ThesisModel {
             );
         }
         let kin = &mut self.kinematics;
-        self.legs.kinematics(&q, &qd, kin);
+        self.legs.kinematics(chunks, &q, &qd, kin);
 
         // The feet: world position and velocity (the body's motion carries the foot point,
         // the joints move it), contact forces, and the contacts' derivatives for the solve.
@@ -572,19 +617,12 @@ impl ThesisModel {
             .rotated(&rot)
             .component_mul(&stiffness_diag)
             .rotated(&rot_t);
-        let mut stiffness_twist = Vector6::zeros();
-        stiffness_twist
-            .fixed_rows_mut::<3>(0)
-            .copy_from(&spring.sum());
-        stiffness_twist
-            .fixed_rows_mut::<3>(3)
-            .copy_from(&foot_b.cross(&spring).sum());
+        let stiffness_twist = join(&spring.sum(), &foot_b.cross(&spring).sum());
 
         let d = &mut self.wrench;
-        kin.dynamics(&self.legs, &qd, &qdd, &base, &foot_forces_b, d);
-        let (legs_inertia, legs_points) = kin.inertia(&self.legs);
-        wrench.fixed_rows_mut::<3>(0).copy_from(&d.force.sum());
-        wrench.fixed_rows_mut::<3>(3).copy_from(&d.torque.sum());
+        kin.dynamics(chunks, &self.legs, &qd, &qdd, &base, &foot_forces_b, d);
+        let (legs_inertia, legs_points) = kin.inertia(chunks, &self.legs);
+        let wrench = join(&d.force.sum(), &d.torque.sum());
 
         // The legs' inertia enters with their reaction at the old acceleration.
         let legs_reaction = legs_inertia.apply(&self.accel);
@@ -593,15 +631,14 @@ impl ThesisModel {
         whole.add(body.mass, &body.com, &body.inertia);
         let c = body.com;
         let i_o = &self.body_inertia_origin;
-        let mut bias = Vector6::zeros();
-        bias.fixed_rows_mut::<3>(0)
-            .copy_from(&(omega.cross(&omega.cross(&c)) * body.mass));
-        bias.fixed_rows_mut::<3>(3)
-            .copy_from(&omega.cross(&(i_o * omega)));
-        let mut gravity = Vector6::zeros();
-        gravity
-            .fixed_rows_mut::<3>(0)
-            .copy_from(&(rot_t * Vector3::new(0.0, 0.0, -g)));
+        let bias = join(
+            &(omega.cross(&omega.cross(&c)) * body.mass),
+            &omega.cross(&mul3v(i_o, &omega)),
+        );
+        let gravity = join(
+            &mul3v(&rot_t, &Vector3::new(0.0, 0.0, -g)),
+            &Vector3::zeros(),
+        );
 
         // True acceleration x (body axes): (M + T D + T² K) x = f_p + M G − T K ν.
         let rhs = wrench + legs_reaction - bias + whole.apply(&gravity) - stiffness_twist;
@@ -618,8 +655,7 @@ impl ThesisModel {
         self.accel = new_accel;
 
         // Integrate the body: velocity first, then pose from the new velocity.
-        let lin = x.fixed_rows::<3>(0).into_owned();
-        let ang = x.fixed_rows::<3>(3).into_owned();
+        let (lin, ang) = halves(&x);
         self.velocity += rot * lin * dt;
         self.omega += ang * dt;
         self.position += self.velocity * dt;
@@ -630,12 +666,10 @@ impl ThesisModel {
         let step = self.state.step + 1;
         let time_s = step as f64 * dt;
         let grav_w = Vector3::new(0.0, 0.0, -g);
-        let d_lin = delta.fixed_rows::<3>(0).into_owned();
-        let d_ang = delta.fixed_rows::<3>(3).into_owned();
+        let (d_lin, d_ang) = halves(&delta);
         // The ZMP of the body and the 18 links: the body as a mass point at its world position
         // with its world acceleration, the links through their sums below.
-        let a_p = new_accel.fixed_rows::<3>(0).into_owned();
-        let w_dot = new_accel.fixed_rows::<3>(3).into_owned();
+        let (a_p, w_dot) = halves(&new_accel);
         let floor = self.params.floor_z_m;
         let mut sums = ZmpSums::default();
         sums.add(
@@ -756,6 +790,62 @@ mod tests {
     /// acceleration from the seed's own Newton–Euler pass at the step's final body acceleration
     /// (so the correction for the solve's change of acceleration is checked too), over a yawed,
     /// tilted tripod walk.
+    /// The AVX2 build of the step (legs four and two at a time) and the baseline build (two at
+    /// a time) give the same bits over a walk with both friction models, so a log replays the
+    /// same on either kind of machine.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn both_builds_of_the_step_give_the_same_bits() {
+        use crate::contact::FrictionModel;
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            eprintln!("this CPU has no AVX2: only the baseline build of the step runs here");
+            return;
+        }
+        let robot = Robot::seed();
+        let script = crate::scenarios::TripodScript::default();
+        for friction in [FrictionModel::Viscous, FrictionModel::StickSlip] {
+            let mut params = SimParams::default();
+            params.contact.friction = friction;
+            let pose = BodyPose::new(
+                Vector3::new(0.0, 0.0, robot.standing_height + 0.01),
+                0.5,
+                0.04,
+                -0.03,
+            );
+            let q0 = robot.standing_angles().unwrap();
+            let mut a = ThesisModel::new(robot.clone(), params, pose, q0).unwrap();
+            let mut b = a.clone();
+            let bits = |s: &SimState| {
+                let mut v = vec![s.position, s.velocity, s.angular_velocity];
+                v.extend(s.foot_forces);
+                v.extend(s.foot_positions);
+                let mut out: Vec<u64> = v
+                    .iter()
+                    .flat_map(|x| x.iter().map(|c| c.to_bits()))
+                    .collect();
+                out.extend(s.orientation.coords.iter().map(|c| c.to_bits()));
+                for l in 0..6 {
+                    for j in 0..3 {
+                        out.push(s.joint_angles[l][j].to_bits());
+                        out.push(s.joint_velocities[l][j].to_bits());
+                        out.push(s.joint_torques[l][j].to_bits());
+                    }
+                }
+                let zmp = s.zmp.unwrap_or_default();
+                out.extend([zmp.x.to_bits(), zmp.y.to_bits()]);
+                out
+            };
+            for k in 0..3000 {
+                let targets = script.joints(&robot, k as f64 * a.params.dt_s).unwrap();
+                let sa = bits(a.step_with(Chunks::Twos, &targets).unwrap());
+                // SAFETY: the CPU has AVX2, checked above.
+                let sb = bits(unsafe { b.step_avx2(&targets) }.unwrap());
+                assert_eq!(sa, sb, "step {k}, {friction:?}");
+            }
+            assert!(a.state.position.x > 0.02, "it walked: {}", a.state.position);
+        }
+    }
+
     #[test]
     fn the_zmp_is_the_nineteen_mass_points_zmp() {
         let robot = Robot::seed();
