@@ -52,6 +52,8 @@ pub(crate) struct Legs {
     mount_pos: Vec3s,
     links: [LinkLanes; 3],
     foot_offset: Lanes,
+    /// Each leg's mass, the sum over its links.
+    leg_mass: Lanes,
 }
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -78,6 +80,11 @@ pub(crate) struct LegsKinematics {
     pub inertia: [Sym3s; 3],
     pub foot: Vec3s,
     pub foot_velocity: Vec3s,
+    /// Each leg's links summed: first moment `Σ m c`, inertia as mass points
+    /// `Σ m (cᵀc 1 − c cᵀ)` and about the body origin (that plus `Σ I_c`).
+    leg_moment: Vec3s,
+    leg_points: Sym3s,
+    leg_inertia: Sym3s,
 }
 
 /// What each leg does to the body and asks of its servos.
@@ -100,6 +107,7 @@ impl Legs {
             mount_pos: Vec3s::default(),
             links: [LinkLanes::default(); 3],
             foot_offset: Lanes(legs.each_ref().map(|l| l.foot_offset)),
+            leg_mass: Lanes::default(),
         };
         for (i, leg) in legs.iter().enumerate() {
             out.mount_rot.set(i, leg.mount.rotation.matrix());
@@ -113,6 +121,9 @@ impl Legs {
                 c.com.set(i, &l.mass.com);
                 c.inertia.set(i, &l.mass.inertia);
             }
+        }
+        for c in &out.links {
+            out.leg_mass = out.leg_mass + c.mass;
         }
         out
     }
@@ -161,6 +172,9 @@ fn kinematics_chunk<const C: usize>(
     let mut origin = legs.mount_pos.chunk::<C>(s);
     let mut axes = [Vec3s::<C>::default(); 3];
     let mut origins = [Vec3s::<C>::default(); 3];
+    let mut leg_moment = Vec3s::<C>::default();
+    let mut leg_points = Sym3s::<C>::default();
+    let mut leg_spin = Sym3s::<C>::default();
     for k in 0..3 {
         let c = &legs.links[k];
         let (cos_alpha, sin_alpha) = (c.cos_alpha.chunk(s), c.sin_alpha.chunk(s));
@@ -172,8 +186,27 @@ fn kinematics_chunk<const C: usize>(
         let rot = Mat3s([x, y, z]);
         out.axis[k].set_chunk(s, &z);
         out.origin[k].set_chunk(s, &origin);
-        out.com[k].set_chunk(s, &(origin + rot.mul_vec(&c.com.chunk(s))));
-        out.inertia[k].set_chunk(s, &rot.similarity(&c.inertia.chunk(s)));
+        let com = origin + rot.mul_vec(&c.com.chunk(s));
+        let inertia = rot.similarity(&c.inertia.chunk(s));
+        out.com[k].set_chunk(s, &com);
+        out.inertia[k].set_chunk(s, &inertia);
+        // The leg's sums for its inertia: m (cᵀc 1 − c cᵀ) is m (c_y² + c_z²) and so on on
+        // the diagonal, −m c_y c_z and so on off it.
+        let mc = com * c.mass.chunk(s);
+        leg_moment += mc;
+        let (xx, yy, zz) = (mc.x * com.x, mc.y * com.y, mc.z * com.z);
+        leg_points.diag += Vec3s {
+            x: yy + zz,
+            y: xx + zz,
+            z: xx + yy,
+        };
+        leg_points.off = leg_points.off
+            - Vec3s {
+                x: mc.y * com.z,
+                y: mc.x * com.z,
+                z: mc.x * com.y,
+            };
+        leg_spin += inertia;
         (axes[k], origins[k]) = (z, origin);
         (c0, c1, c2) = (x, y, z);
     }
@@ -184,6 +217,9 @@ fn kinematics_chunk<const C: usize>(
     }
     out.foot.set_chunk(s, &foot);
     out.foot_velocity.set_chunk(s, &foot_velocity);
+    out.leg_moment.set_chunk(s, &leg_moment);
+    out.leg_points.set_chunk(s, &leg_points);
+    out.leg_inertia.set_chunk(s, &(leg_points + leg_spin));
 }
 
 impl LegsKinematics {
@@ -219,28 +255,14 @@ impl LegsKinematics {
     /// rotational inertia that is the links' as mass points, `Σ m (cᵀc 1 − c cᵀ)`, by which the
     /// links' `Σ m c × a` changes with the body's angular acceleration (`Σ m c × (ω̇ × c)`).
     #[inline(always)]
-    pub fn inertia(&self, chunks: Chunks, legs: &Legs) -> (SpatialInertia, Matrix3<f64>) {
-        // Each leg's sum over its links, then the sum over the legs.
-        let mut mass = Lanes::<N>::default();
-        let mut moment = Vec3s::<N>::default();
-        let mut inertia = Sym3s::<N>::default();
-        let mut points = Sym3s::<N>::default();
-        chunked!(
-            chunks,
-            inertia_chunk,
-            self,
-            legs,
-            &mut mass,
-            &mut moment,
-            &mut inertia,
-            &mut points
-        );
+    pub fn inertia(&self, legs: &Legs) -> (SpatialInertia, Matrix3<f64>) {
+        // Each leg's sums over its links are the kinematics'; here the sums over the legs.
         let whole = SpatialInertia {
-            mass: mass.sum(),
-            moment: moment.sum(),
-            inertia: inertia.sum(),
+            mass: legs.leg_mass.sum(),
+            moment: self.leg_moment.sum(),
+            inertia: self.leg_inertia.sum(),
         };
-        (whole, points.sum())
+        (whole, self.leg_points.sum())
     }
 }
 
@@ -307,49 +329,6 @@ fn dynamics_chunk<const C: usize>(
         .set_chunk(s, &-(n_next + next_origin.cross(&f_next)));
 }
 
-/// [`LegsKinematics::inertia`]'s sums over the links of legs `s .. s + C`.
-#[inline(always)]
-fn inertia_chunk<const C: usize>(
-    s: usize,
-    kin: &LegsKinematics,
-    legs: &Legs,
-    mass: &mut Lanes,
-    moment: &mut Vec3s,
-    inertia: &mut Sym3s,
-    points: &mut Sym3s,
-) {
-    let mut leg_mass = Lanes::<C>::default();
-    let mut leg_moment = Vec3s::<C>::default();
-    let mut leg_points = Sym3s::<C>::default();
-    let mut leg_spin = Sym3s::<C>::default();
-    for k in 0..3 {
-        let m = legs.links[k].mass.chunk::<C>(s);
-        let c = kin.com[k].chunk::<C>(s);
-        let mc = c * m;
-        leg_mass = leg_mass + m;
-        leg_moment += mc;
-        // m (cᵀc 1 − c cᵀ): m (c_y² + c_z²) and so on on the diagonal, −m c_y c_z and so
-        // on off it.
-        let (xx, yy, zz) = (mc.x * c.x, mc.y * c.y, mc.z * c.z);
-        leg_points.diag += Vec3s {
-            x: yy + zz,
-            y: xx + zz,
-            z: xx + yy,
-        };
-        leg_points.off = leg_points.off
-            - Vec3s {
-                x: mc.y * c.z,
-                y: mc.x * c.z,
-                z: mc.x * c.y,
-            };
-        leg_spin += kin.inertia[k].chunk(s);
-    }
-    mass.set_chunk(s, &leg_mass);
-    moment.set_chunk(s, &leg_moment);
-    points.set_chunk(s, &leg_points);
-    inertia.set_chunk(s, &(leg_points + leg_spin));
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -394,7 +373,7 @@ mod tests {
                 legs.kinematics(chunks, &lanes(&q), &qd_l, &mut kin);
                 let mut w = LegsWrench::default();
                 kin.dynamics(chunks, &legs, &qd_l, &qdd_l, &body, &foot_force, &mut w);
-                let inertia = kin.inertia(chunks, &legs);
+                let inertia = kin.inertia(&legs);
                 (kin, w, inertia)
             };
             let (kin, w, (whole, points)) = pass(Chunks::Twos);

@@ -621,7 +621,7 @@ impl ThesisModel {
 
         let d = &mut self.wrench;
         kin.dynamics(chunks, &self.legs, &qd, &qdd, &base, &foot_forces_b, d);
-        let (legs_inertia, legs_points) = kin.inertia(chunks, &self.legs);
+        let (legs_inertia, legs_points) = kin.inertia(&self.legs);
         let wrench = join(&d.force.sum(), &d.torque.sum());
 
         // The legs' inertia enters with their reaction at the old acceleration.
