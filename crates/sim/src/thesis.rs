@@ -722,7 +722,9 @@ impl ThesisModel {
         st.foot_forces = foot_forces;
         st.in_contact = in_contact;
         st.zmp = zmp_point;
-        self.check_divergence()?;
+        if !self.plainly_sound() {
+            self.check_divergence()?;
+        }
         Ok(&self.state)
     }
 
@@ -745,6 +747,47 @@ impl ThesisModel {
         }
     }
 
+    /// The body's kinetic energy as the divergence check bounds it, and the bound: a 2.6 kg
+    /// robot has no business with more than ~100 J (≈ 9 m/s).
+    #[inline(always)]
+    fn energy_and_limit(&self) -> (f64, f64) {
+        let s = &self.state;
+        let w = &s.angular_velocity;
+        let energy = 0.5 * self.total_mass * s.velocity.norm_squared()
+            + 0.5 * w.dot(&mul3v(&self.robot.body.inertia, w));
+        (energy, 40.0 * self.total_mass)
+    }
+
+    /// Whether the step is plainly sound, which is what [`Self::check_divergence`] finds
+    /// nothing wrong with (not conversely, at the bounds' last bit): every value finite (by its
+    /// exponent bits, a reduction without branches), the energy and every foot's force within
+    /// bounds.
+    #[inline(always)]
+    fn plainly_sound(&self) -> bool {
+        const EXPONENT: u64 = 0x7FF0_0000_0000_0000;
+        let s = &self.state;
+        let mut worst = 0u64;
+        let mut scan = |v: &[f64]| {
+            for x in v {
+                worst = worst.max(x.to_bits() & EXPONENT);
+            }
+        };
+        scan(s.position.as_slice());
+        scan(s.velocity.as_slice());
+        scan(s.angular_velocity.as_slice());
+        for t in &self.wrench.torques {
+            scan(&t.0);
+        }
+        let mut force2 = 0.0f64;
+        for f in &s.foot_forces {
+            scan(f.as_slice());
+            force2 = force2.max(f.norm_squared());
+        }
+        let (energy, limit) = self.energy_and_limit();
+        // |f| ≤ 10⁴ N exactly when |f|² ≤ 10⁸ (a square root is monotone, 10⁴ exact).
+        worst != EXPONENT && force2 <= 1e8 && energy <= limit
+    }
+
     fn check_divergence(&self) -> Result<(), SimError> {
         let s = &self.state;
         let diverged = |body: &str, what: &str| self.diverged_at(s.step, body, what);
@@ -752,11 +795,7 @@ impl ThesisModel {
         if !finite3(&s.position) || !finite3(&s.velocity) || !finite3(&s.angular_velocity) {
             return Err(diverged("body", "position or velocity is not finite"));
         }
-        let body = &self.robot.body;
-        let energy = 0.5 * self.total_mass * s.velocity.norm_squared()
-            + 0.5 * s.angular_velocity.dot(&(body.inertia * s.angular_velocity));
-        // A 2.6 kg robot has no business with more than ~100 J of kinetic energy (≈ 9 m/s).
-        let limit = 40.0 * self.total_mass;
+        let (energy, limit) = self.energy_and_limit();
         if energy > limit {
             return Err(diverged(
                 "body",
