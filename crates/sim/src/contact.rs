@@ -4,6 +4,8 @@
 use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
+use crate::lanes::{Lanes, Mask, N, Vec3s};
+
 /// Tangential friction law.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
@@ -149,5 +151,159 @@ impl FootContact {
             }
         }
         out
+    }
+}
+
+/// The six feet's contact state side by side, for the thesis model's step: the same state
+/// machine and forces as [`FootContact::update`] lane by lane (the same bits, tested), with
+/// selections instead of branches and without a call and a packing of vectors per foot.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct FeetContact {
+    in_contact: Mask,
+    sliding: Mask,
+    anchor_x: Lanes,
+    anchor_y: Lanes,
+}
+
+/// The feet's contact forces and their derivatives, world axes ([`ContactForce`] side by side).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct FeetForce {
+    pub force: Vec3s,
+    pub stiffness: Vec3s,
+    pub damping: Vec3s,
+}
+
+impl FeetContact {
+    /// Whether each foot is in contact.
+    #[inline(always)]
+    pub fn in_contact(&self) -> [bool; N] {
+        self.in_contact.to_bools()
+    }
+
+    /// Whether each foot slid during the last step.
+    #[cfg(test)]
+    pub fn sliding(&self) -> [bool; N] {
+        self.sliding.to_bools()
+    }
+
+    /// [`FootContact::update`] for the six feet at world positions `p` and velocities `v`.
+    #[inline(always)]
+    pub fn update(
+        &mut self,
+        params: &ContactParams,
+        p: &Vec3s,
+        v: &Vec3s,
+        floor_z: f64,
+    ) -> FeetForce {
+        let zero = Lanes::default();
+        let s = Lanes::splat;
+        let (k, c1) = (params.stiffness_n_m, params.damping_n_s_m);
+        let depth = s(floor_z) - p.z;
+        let touching = depth.gt(&zero);
+        let touchdown = touching.and_not(&self.in_contact);
+        self.anchor_x = touchdown.select(&p.x, &self.anchor_x);
+        self.anchor_y = touchdown.select(&p.y, &self.anchor_y);
+        self.in_contact = touching;
+        let raw = s(k) * depth - s(c1) * v.z;
+        // The floor pushes, never pulls.
+        let pushes = touching.and(&raw.gt(&zero));
+        let mut out = FeetForce::default();
+        out.force.z = pushes.select(&raw, &zero);
+        out.stiffness.z = pushes.select(&s(k), &zero);
+        out.damping.z = pushes.select(&s(c1), &zero);
+        match params.friction {
+            FrictionModel::Viscous => {
+                let c2 = params.viscous_friction_n_s_m;
+                out.force.x = touching.select(&(s(-c2) * v.x), &zero);
+                out.force.y = touching.select(&(s(-c2) * v.y), &zero);
+                out.damping.x = touching.select(&s(c2), &zero);
+                out.damping.y = touching.select(&s(c2), &zero);
+                self.sliding = Mask::default();
+            }
+            FrictionModel::StickSlip => {
+                let (kt, ct) = (s(params.stick_stiffness_n_m), s(params.stick_damping_n_s_m));
+                let fx = -(p.x - self.anchor_x) * kt - v.x * ct;
+                let fy = -(p.y - self.anchor_y) * kt - v.y * ct;
+                let cap = s(params.friction_coefficient) * out.force.z;
+                let n = (fx * fx + fy * fy).sqrt();
+                let slides = touching.and(&n.gt(&cap));
+                // Sliding: the force on the cone, the anchor where the spring gives it.
+                let scale = cap.div(&n);
+                let moving = n.gt(&zero);
+                let sx = moving.select(&(fx * scale), &fx);
+                let sy = moving.select(&(fy * scale), &fy);
+                let ax = p.x + (sx + v.x * ct).div(&kt);
+                let ay = p.y + (sy + v.y * ct).div(&kt);
+                self.anchor_x = slides.select(&ax, &self.anchor_x);
+                self.anchor_y = slides.select(&ay, &self.anchor_y);
+                let sticks = touching.and_not(&slides);
+                out.force.x = slides.select(&sx, &sticks.select(&fx, &zero));
+                out.force.y = slides.select(&sy, &sticks.select(&fy, &zero));
+                out.stiffness.x = sticks.select(&kt, &zero);
+                out.stiffness.y = sticks.select(&kt, &zero);
+                out.damping.x = sticks.select(&ct, &zero);
+                out.damping.y = sticks.select(&ct, &zero);
+                self.sliding = slides;
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn bits(v: &Vector3<f64>) -> [u64; 3] {
+        [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()]
+    }
+
+    proptest! {
+        /// The six feet side by side against one foot at a time, over sequences of steps with
+        /// feet in the air, touching down, sticking and sliding, with both friction laws.
+        #[test]
+        fn the_feet_side_by_side_are_each_foot(
+            steps in prop::collection::vec(
+                prop::array::uniform6((
+                    -0.01f64..0.004, -0.02f64..0.02, -0.02f64..0.02,
+                    -0.5f64..0.5, -0.5f64..0.5, -0.5f64..0.5,
+                )),
+                1..40,
+            ),
+            stick_slip in any::<bool>(),
+            mu in 0.0f64..1.2,
+            // Large moves slide, small ones stick.
+            scale in prop_oneof![Just(1.0), Just(1e-3)],
+        ) {
+            let params = ContactParams {
+                friction: if stick_slip { FrictionModel::StickSlip } else { FrictionModel::Viscous },
+                friction_coefficient: mu,
+                ..ContactParams::default()
+            };
+            let floor = 0.001;
+            let mut one = [FootContact::default(); N];
+            let mut six = FeetContact::default();
+            for step in &steps {
+                let (mut p, mut v) = (Vec3s::default(), Vec3s::default());
+                for (i, &(z, x, y, vx, vy, vz)) in step.iter().enumerate() {
+                    p.set(i, &Vector3::new(x * scale, y * scale, floor + z));
+                    v.set(i, &Vector3::new(vx * scale, vy * scale, vz));
+                }
+                let got = six.update(&params, &p, &v, floor);
+                for (i, foot) in one.iter_mut().enumerate() {
+                    let want = foot.update(&params, &p.get(i), &v.get(i), floor);
+                    prop_assert_eq!(bits(&got.force.get(i)), bits(&want.force));
+                    prop_assert_eq!(bits(&got.stiffness.get(i)), bits(&want.stiffness));
+                    prop_assert_eq!(bits(&got.damping.get(i)), bits(&want.damping));
+                    prop_assert_eq!(six.in_contact()[i], foot.phase == ContactPhase::Contact);
+                    prop_assert_eq!(six.sliding()[i], foot.sliding);
+                    if foot.phase == ContactPhase::Contact {
+                        prop_assert_eq!(six.anchor_x.0[i].to_bits(), foot.anchor.x.to_bits());
+                        prop_assert_eq!(six.anchor_y.0[i].to_bits(), foot.anchor.y.to_bits());
+                    }
+                }
+            }
+        }
     }
 }

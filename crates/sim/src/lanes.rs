@@ -6,6 +6,9 @@
 //! two legs at a time ([`Lanes::chunk`]), whose vectors fit the CPU's registers, than on six,
 //! whose intermediates spill to memory.
 
+// Lane loops index several arrays at once, the form the vectorizer handles best.
+#![allow(clippy::needless_range_loop)]
+
 use std::ops::{Add, AddAssign, Mul, Neg, Sub};
 
 use nalgebra::{Matrix3, Vector3};
@@ -133,6 +136,109 @@ impl<const W: usize> Lanes<W> {
             cos[i] = f64::from_bits(b ^ ((quadrant.wrapping_add(1) & 2) << 62));
         }
         (Lanes(sin), Lanes(cos))
+    }
+}
+
+/// Lane-wise comparisons.
+macro_rules! compare {
+    ($method:ident, $op:tt, $doc:literal) => {
+        impl<const W: usize> Lanes<W> {
+            #[doc = $doc]
+            #[inline(always)]
+            pub fn $method(&self, o: &Lanes<W>) -> Mask<W> {
+                let mut m = [0; W];
+                for i in 0..W {
+                    m[i] = u64::from(self.0[i] $op o.0[i]).wrapping_neg();
+                }
+                Mask(m)
+            }
+        }
+    };
+}
+compare!(gt, >, "Lane-wise `self > o`.");
+compare!(lt, <, "Lane-wise `self < o`.");
+compare!(ge, >=, "Lane-wise `self >= o`.");
+compare!(le, <=, "Lane-wise `self <= o`.");
+
+impl<const W: usize> Lanes<W> {
+    /// Lane-wise absolute value.
+    #[inline(always)]
+    pub fn abs(&self) -> Lanes<W> {
+        let mut r = [0.0; W];
+        for i in 0..W {
+            r[i] = self.0[i].abs();
+        }
+        Lanes(r)
+    }
+
+    /// Lane-wise quotient.
+    #[inline(always)]
+    pub fn div(&self, o: &Lanes<W>) -> Lanes<W> {
+        let mut r = [0.0; W];
+        for i in 0..W {
+            r[i] = self.0[i] / o.0[i];
+        }
+        Lanes(r)
+    }
+
+    /// Lane-wise square root.
+    #[inline(always)]
+    pub fn sqrt(&self) -> Lanes<W> {
+        let mut r = [0.0; W];
+        for i in 0..W {
+            r[i] = self.0[i].sqrt();
+        }
+        Lanes(r)
+    }
+}
+
+/// A condition per lane, as all ones or all zeros (what vector comparisons give), so that a
+/// choice between two lanes is a selection of bits rather than a branch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Mask<const W: usize = N>(pub [u64; W]);
+
+impl<const W: usize> Default for Mask<W> {
+    #[inline(always)]
+    fn default() -> Self {
+        Mask([0; W])
+    }
+}
+
+impl<const W: usize> Mask<W> {
+    /// Where both hold.
+    #[inline(always)]
+    pub fn and(&self, o: &Mask<W>) -> Mask<W> {
+        let mut m = [0; W];
+        for i in 0..W {
+            m[i] = self.0[i] & o.0[i];
+        }
+        Mask(m)
+    }
+
+    /// Where `self` holds and `o` does not.
+    #[inline(always)]
+    pub fn and_not(&self, o: &Mask<W>) -> Mask<W> {
+        let mut m = [0; W];
+        for i in 0..W {
+            m[i] = self.0[i] & !o.0[i];
+        }
+        Mask(m)
+    }
+
+    /// `a` where the condition holds, `b` elsewhere.
+    #[inline(always)]
+    pub fn select(&self, a: &Lanes<W>, b: &Lanes<W>) -> Lanes<W> {
+        let mut r = [0.0; W];
+        for i in 0..W {
+            r[i] = f64::from_bits((a.0[i].to_bits() & self.0[i]) | (b.0[i].to_bits() & !self.0[i]));
+        }
+        Lanes(r)
+    }
+
+    /// The condition per lane.
+    #[inline(always)]
+    pub fn to_bools(self) -> [bool; W] {
+        self.0.map(|m| m != 0)
     }
 }
 

@@ -133,8 +133,8 @@ impl ServoState {
 }
 
 impl ServoStep {
-    /// [`ServoState::step`] for `W` servos side by side (the same law lane by lane, so the same
-    /// bits): angles, velocities and filtered loads in place, the accelerations returned.
+    /// [`ServoState::step`] for `W` servos side by side: the law written in lanes, selections
+    /// for its branches (the same bits, tested): angles, velocities and filtered loads in place, the accelerations returned.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     pub(crate) fn step_lanes<const W: usize>(
@@ -146,17 +146,30 @@ impl ServoStep {
         (lo, hi): (&Lanes<W>, &Lanes<W>),
         load_torque: &Lanes<W>,
     ) -> Lanes<W> {
-        let mut qdd = Lanes::<W>::default();
-        for i in 0..W {
-            (angle.0[i], velocity.0[i], load.0[i], qdd.0[i]) = self.law(
-                angle.0[i],
-                velocity.0[i],
-                load.0[i],
-                reference.0[i],
-                (lo.0[i], hi.0[i]),
-                load_torque.0[i],
-            );
-        }
+        let p = &self.params;
+        let s = Lanes::<W>::splat;
+        let zero = Lanes::<W>::default();
+        let clamp = |x: &Lanes<W>, lo: &Lanes<W>, hi: &Lanes<W>| {
+            let x = x.lt(lo).select(lo, x);
+            x.gt(hi).select(hi, &x)
+        };
+        let reference = clamp(reference, lo, hi);
+        let l = *load + (*load_torque - *load) * s(self.load_gain);
+        // `max_speed`: negative speeds (and NaN) are zero.
+        let w = s(p.speed_limit_rad_s) - s(p.speed_per_torque) * l.abs();
+        let w_max = w.gt(&zero).select(&w, &zero);
+        let omega_ref = clamp(&(s(p.c) * (reference - *angle)), &-w_max, &w_max);
+        let omega_dot = s(p.b) * (omega_ref - *velocity);
+        let w_next = *velocity + s(self.dt) * omega_dot;
+        let th_next = *angle + s(self.dt) * w_next;
+        let (below, above) = (th_next.le(lo), th_next.ge(hi));
+        let th = below.select(lo, &above.select(hi, &th_next));
+        let w = below.select(
+            &w_next.lt(&zero).select(&zero, &w_next),
+            &above.select(&w_next.gt(&zero).select(&zero, &w_next), &w_next),
+        );
+        let qdd = (w - *velocity) * s(self.rate);
+        (*angle, *velocity, *load) = (th, w, l);
         qdd
     }
 
@@ -207,5 +220,46 @@ impl ServoStep {
             w_next
         };
         (th, w, load, (w - velocity) * self.rate)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+    use std::f64::consts::FRAC_PI_2;
+
+    proptest! {
+        /// Six servos side by side against one at a time: inside the limits, at the stops,
+        /// beyond the speed limit and under loads that stop the servo.
+        #[test]
+        fn the_lanes_are_each_servo(
+            lanes in prop::array::uniform6((
+                -2.0f64..2.0, -15.0f64..15.0, -1.5f64..1.5, -2.5f64..2.5, -1.5f64..1.5,
+            )),
+            dt in prop_oneof![Just(0.0005), Just(0.002)],
+            steps in 1usize..5,
+        ) {
+            let s = ServoParams::default().at_step(dt);
+            let (lo, hi) = (Lanes::splat(-FRAC_PI_2), Lanes::splat(FRAC_PI_2));
+            let mut one: Vec<ServoState> = lanes
+                .iter()
+                .map(|&(a, v, l, _, _)| ServoState { angle: a.clamp(-1.6, 1.6), velocity: v, load: l })
+                .collect();
+            let get = |f: fn(&ServoState) -> f64, one: &[ServoState]| Lanes(std::array::from_fn(|i| f(&one[i])));
+            let (mut a, mut v, mut l) = (get(|s| s.angle, &one), get(|s| s.velocity, &one), get(|s| s.load, &one));
+            let reference = Lanes(lanes.map(|x| x.3));
+            let torque = Lanes(lanes.map(|x| x.4));
+            for _ in 0..steps {
+                let qdd = s.step_lanes(&mut a, &mut v, &mut l, &reference, (&lo, &hi), &torque);
+                for (i, servo) in one.iter_mut().enumerate() {
+                    let want = servo.step(&s, reference.0[i], (lo.0[i], hi.0[i]), torque.0[i]);
+                    prop_assert_eq!(qdd.0[i].to_bits(), want.to_bits());
+                    prop_assert_eq!(a.0[i].to_bits(), servo.angle.to_bits());
+                    prop_assert_eq!(v.0[i].to_bits(), servo.velocity.to_bits());
+                    prop_assert_eq!(l.0[i].to_bits(), servo.load.to_bits());
+                }
+            }
+        }
     }
 }

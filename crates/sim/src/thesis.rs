@@ -39,7 +39,7 @@ use hexapod_kinematics::{
     BodyPose, FrameMotion, IkError, JointAngles, LegId, MassPoint, Robot, SupportPolygon, ZmpSums,
 };
 
-use crate::contact::{ContactParams, ContactPhase, FootContact};
+use crate::contact::{ContactParams, FeetContact};
 use crate::lanes::{Lanes, Vec3s, by_joint};
 use crate::legs::{Chunks, Legs, LegsKinematics, LegsWrench};
 use crate::servo::{ServoParams, ServoStep};
@@ -260,7 +260,7 @@ pub struct ThesisModel {
     total_mass: f64,
     /// The body's inertia about its origin (body axes).
     body_inertia_origin: Matrix3<f64>,
-    feet: [FootContact; 6],
+    feet: FeetContact,
     /// Proper acceleration `[a − g; ω̇]` of the body origin, body frame, of the last step.
     accel: Vector6<f64>,
     state: SimState,
@@ -326,38 +326,59 @@ impl SpatialInertia {
     }
 }
 
-/// `Σ Jᵀ C J` over the feet at `r` (body frame), where each foot's `C` is diagonal in world
-/// axes with diagonal `d` and `rot` is world ← body: J maps the body twist to the foot point's
-/// velocity, `J = [I, −[r]×]`, so `Jᵀ C J = [[C, −C[r]×], [[r]× C, −[r]× C [r]×]]` with `C` in
-/// body axes.
+/// `Σ Jᵀ C J` over the feet, body axes, where each foot's `C` is diagonal in world axes with
+/// diagonal `d`, the feet are at `rho` from the body origin (world axes) and `rot` is
+/// world ← body. In world axes J maps the body twist to the foot point's velocity,
+/// `J = [I, −[ρ]×]`, so the sum is `[[Σ D, −T], [−Tᵀ, B]]` with `D = diag(d)`,
+/// `T = Σ D [ρ]×` and `B = −Σ [ρ]× D [ρ]×`: fifteen sums over the feet (the rotation is the
+/// same for all of them), each block then turned to body axes, `Rᵀ (·) R`.
 #[inline(always)]
-fn contact_jacobian(r: &Vec3s, d: &Vec3s, rot: &Matrix3<f64>) -> Matrix6<f64> {
-    // C = Rᵀ diag(d) R = Σᵢ dᵢ uᵢ uᵢᵀ, uᵢ the body-frame direction of world axis i (row i of R).
-    let row = |i: usize| Vector3::new(rot[(i, 0)], rot[(i, 1)], rot[(i, 2)]);
-    let u = [row(0), row(1), row(2)];
-    let d = [d.x, d.y, d.z];
-    let s = |i: usize, p: usize, q: usize| Lanes::splat(u[i][p] * u[i][q]);
-    let entry = |p: usize, q: usize| d[0] * s(0, p, q) + d[1] * s(1, p, q) + d[2] * s(2, p, q);
-    let (xx, yy, zz) = (entry(0, 0), entry(1, 1), entry(2, 2));
-    let (xy, xz, yz) = (entry(0, 1), entry(0, 2), entry(1, 2));
-    let col = |x, y, z| Vec3s { x, y, z };
-    let c = [col(xx, xy, xz), col(xy, yy, yz), col(xz, yz, zz)];
-    // E = C [r]×, column by column ([r]× eⱼ = r × eⱼ), then −[r]× E = E × r column by column.
-    let e = [
-        c[1] * r.z - c[2] * r.y,
-        c[2] * r.x - c[0] * r.z,
-        c[0] * r.y - c[1] * r.x,
-    ];
+fn contact_jacobian(rho: &Vec3s, d: &Vec3s, rot: &Matrix3<f64>) -> Matrix6<f64> {
+    let (x, y, z) = (rho.x, rho.y, rho.z);
+    let dd = d.sum();
+    // T: zero diagonal, [ρ]× = [[0, −z, y], [z, 0, −x], [−y, x, 0]] with row a scaled by d_a.
+    let t = Matrix3::new(
+        0.0,
+        -(d.x * z).sum(),
+        (d.x * y).sum(),
+        (d.y * z).sum(),
+        0.0,
+        -(d.y * x).sum(),
+        -(d.z * y).sum(),
+        (d.z * x).sum(),
+        0.0,
+    );
+    let (xx, yy, zz) = (x * x, y * y, z * z);
+    let b01 = -(d.z * x * y).sum();
+    let b02 = -(d.y * x * z).sum();
+    let b12 = -(d.x * y * z).sum();
+    let b = Matrix3::new(
+        (d.y * zz + d.z * yy).sum(),
+        b01,
+        b02,
+        b01,
+        (d.x * zz + d.z * xx).sum(),
+        b12,
+        b02,
+        b12,
+        (d.x * yy + d.y * xx).sum(),
+    );
+    let rt = rot.transpose();
+    // Rᵀ D R = Σₖ Dₖ uₖ uₖᵀ, uₖ the body-frame direction of world axis k (row k of R).
+    let a11 = Matrix3::from_fn(|i, j| {
+        dd.x * (rot[(0, i)] * rot[(0, j)])
+            + dd.y * (rot[(1, i)] * rot[(1, j)])
+            + dd.z * (rot[(2, i)] * rot[(2, j)])
+    });
+    let a12 = -mul3(&rt, &mul3(&t, rot));
+    let a22 = mul3(&rt, &mul3(&b, rot));
     let mut out = Matrix6::zeros();
     for j in 0..3 {
-        let cj = c[j].sum();
-        let ej = e[j].sum();
-        let fj = e[j].cross(r).sum();
         for i in 0..3 {
-            out[(i, j)] = cj[i];
-            out[(i, j + 3)] = -ej[i];
-            out[(j + 3, i)] = -ej[i];
-            out[(i + 3, j + 3)] = fj[i];
+            out[(i, j)] = a11[(i, j)];
+            out[(i, j + 3)] = a12[(i, j)];
+            out[(j + 3, i)] = a12[(i, j)];
+            out[(i + 3, j + 3)] = a22[(i, j)];
         }
     }
     out
@@ -486,7 +507,7 @@ impl ThesisModel {
             limits,
             total_mass,
             body_inertia_origin,
-            feet: [FootContact::default(); 6],
+            feet: FeetContact::default(),
             accel,
             state: SimState::at_rest(pose, joints),
         };
@@ -560,9 +581,6 @@ impl ThesisModel {
             accel: halves(&self.accel).0,
         };
 
-        let mut foot_positions = [Vector3::zeros(); 6];
-        let mut foot_forces = [Vector3::zeros(); 6];
-        let mut in_contact = [false; 6];
         let body_v = rot_t * self.velocity;
 
         // Servo step k → k+1; the realised acceleration drives this step's dynamics, on the
@@ -591,28 +609,20 @@ impl ThesisModel {
         // the joints move it), contact forces, and the contacts' derivatives for the solve.
         let foot_b = kin.foot;
         let carried = Vec3s::splat(&body_v) + Vec3s::splat(&omega).cross(&foot_b);
-        let foot_w = Vec3s::splat(&self.position) + foot_b.rotated(&rot);
+        let rho = foot_b.rotated(&rot);
+        let foot_w = Vec3s::splat(&self.position) + rho;
         let foot_v = (carried + kin.foot_velocity).rotated(&rot);
-        let mut foot_forces_b = Vec3s::default();
-        let mut implicit_diag = Vec3s::default();
-        let mut stiffness_diag = Vec3s::default();
-        for i in 0..6 {
-            let cf = self.feet[i].update(
-                &self.params.contact,
-                &foot_w.get(i),
-                &foot_v.get(i),
-                self.params.floor_z_m,
-            );
-            foot_positions[i] = foot_w.get(i);
-            foot_forces[i] = cf.force;
-            foot_forces_b.set(i, &(rot_t * cf.force));
-            in_contact[i] = self.feet[i].phase == ContactPhase::Contact;
-            implicit_diag.set(i, &(cf.damping * dt + cf.stiffness * (dt * dt)));
-            stiffness_diag.set(i, &(cf.stiffness * dt));
-        }
+        let floor = self.params.floor_z_m;
+        let contact = self
+            .feet
+            .update(&self.params.contact, &foot_w, &foot_v, floor);
+        let foot_forces_b = contact.force.rotated(&rot_t);
+        let implicit_diag =
+            contact.damping * Lanes::splat(dt) + contact.stiffness * Lanes::splat(dt * dt);
+        let stiffness_diag = contact.stiffness * Lanes::splat(dt);
         // (T D + T² K) and T K J ν in body axes: the springs' force for the body-carried foot
         // velocity.
-        let implicit = contact_jacobian(&foot_b, &implicit_diag, &rot);
+        let implicit = contact_jacobian(&rho, &implicit_diag, &rot);
         let spring = carried
             .rotated(&rot)
             .component_mul(&stiffness_diag)
@@ -718,9 +728,11 @@ impl ThesisModel {
                 st.joint_torques[i][j] = self.wrench.torques[j].0[i];
             }
         }
-        st.foot_positions = foot_positions;
-        st.foot_forces = foot_forces;
-        st.in_contact = in_contact;
+        for i in 0..6 {
+            st.foot_positions[i] = foot_w.get(i);
+            st.foot_forces[i] = contact.force.get(i);
+        }
+        st.in_contact = self.feet.in_contact();
         st.zmp = zmp_point;
         if !self.plainly_sound() {
             self.check_divergence()?;
@@ -960,6 +972,43 @@ mod tests {
             checked += 1;
         }
         assert!(checked > 60);
+    }
+
+    /// `Σ Jᵀ C J` against the product of explicit matrices, foot by foot in body axes.
+    #[test]
+    fn the_contact_jacobian_is_the_sum_of_the_feet_products() {
+        let mut rng = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            (rng >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for _ in 0..200 {
+            let rot = *UnitQuaternion::from_scaled_axis(Vector3::new(next(), next(), next()) * 2.0)
+                .to_rotation_matrix()
+                .matrix();
+            let (mut r, mut d) = (Vec3s::default(), Vec3s::default());
+            for i in 0..6 {
+                r.set(i, &(Vector3::new(next(), next(), next()) * 0.2));
+                // Feet in the air have no stiffness; some touch with a sticking foot's values.
+                let dz = if next() > -0.3 { 12.0 + next() } else { 0.0 };
+                d.set(i, &Vector3::new(0.23 * (next() + 1.0), 0.23, dz));
+            }
+            let mut want = Matrix6::zeros();
+            for i in 0..6 {
+                let mut j = nalgebra::Matrix3x6::zeros();
+                j.fixed_view_mut::<3, 3>(0, 0)
+                    .copy_from(&Matrix3::identity());
+                j.fixed_view_mut::<3, 3>(0, 3).copy_from(&-skew(&r.get(i)));
+                let c = rot.transpose() * Matrix3::from_diagonal(&d.get(i)) * rot;
+                want += j.transpose() * c * j;
+            }
+            let rho = r.rotated(&rot);
+            let got = contact_jacobian(&rho, &d, &rot);
+            let err = (got - want).norm();
+            assert!(err < 1e-13 * want.norm(), "{err}: {got} vs {want}");
+        }
     }
 
     proptest! {
