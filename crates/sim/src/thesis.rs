@@ -583,9 +583,11 @@ impl ThesisModel {
 
         let body_v = rot_t * self.velocity;
 
-        // Servo step k → k+1; the realised acceleration drives this step's dynamics, on the
-        // kinematics of the angles and rates at k.
-        let (q, qd) = (self.angle, self.rate);
+        // The kinematics of the angles and rates at k; then the servo step k → k+1, whose
+        // realised acceleration drives this step's dynamics.
+        let kin = &mut self.kinematics;
+        self.legs.kinematics(chunks, &self.angle, &self.rate, kin);
+        let qd = self.rate;
         let mut qdd = [Lanes::default(); 3];
         for (j, qdd) in qdd.iter_mut().enumerate() {
             let mut reference = Lanes::default();
@@ -602,8 +604,6 @@ impl ThesisModel {
                 &self.wrench.torques[j],
             );
         }
-        let kin = &mut self.kinematics;
-        self.legs.kinematics(chunks, &q, &qd, kin);
 
         // The feet: world position and velocity (the body's motion carries the foot point,
         // the joints move it), contact forces, and the contacts' derivatives for the solve.
