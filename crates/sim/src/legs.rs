@@ -54,9 +54,6 @@ pub(crate) struct Legs {
     foot_offset: Lanes,
     /// Each leg's mass, the sum over its links.
     leg_mass: Lanes,
-    /// The coxa's `b₁`, joint axis `z` and origin (see [`Legs::kinematics`]): fixed in the
-    /// body, so worked out once, by the same operations.
-    coxa: [Vec3s; 3],
 }
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -111,7 +108,6 @@ impl Legs {
             links: [LinkLanes::default(); 3],
             foot_offset: Lanes(legs.each_ref().map(|l| l.foot_offset)),
             leg_mass: Lanes::default(),
-            coxa: [Vec3s::default(); 3],
         };
         for (i, leg) in legs.iter().enumerate() {
             out.mount_rot.set(i, leg.mount.rotation.matrix());
@@ -129,13 +125,6 @@ impl Legs {
         for c in &out.links {
             out.leg_mass = out.leg_mass + c.mass;
         }
-        let [c0, c1, c2] = out.mount_rot.0;
-        let c = &out.links[0];
-        let b1 = c1 * c.cos_alpha + c2 * c.sin_alpha;
-        let z = c2 * c.cos_alpha - c1 * c.sin_alpha;
-        let mut origin = out.mount_pos;
-        origin += c0 * c.a + z * c.d;
-        out.coxa = [b1, z, origin];
         out
     }
 
@@ -180,7 +169,7 @@ fn kinematics_chunk<const C: usize>(
     let (sin2, cos2) = theta(2).sin_cos();
     let (sin, cos) = ([sin0, sin1, sin2], [cos0, cos1, cos2]);
     let [mut c0, mut c1, mut c2] = legs.mount_rot.chunk::<C>(s).0;
-    let mut origin = Vec3s::<C>::default();
+    let mut origin = legs.mount_pos.chunk::<C>(s);
     let mut axes = [Vec3s::<C>::default(); 3];
     let mut origins = [Vec3s::<C>::default(); 3];
     let mut leg_moment = Vec3s::<C>::default();
@@ -188,16 +177,10 @@ fn kinematics_chunk<const C: usize>(
     let mut leg_spin = Sym3s::<C>::default();
     for k in 0..3 {
         let c = &legs.links[k];
-        let (b1, z) = if k == 0 {
-            origin = legs.coxa[2].chunk(s);
-            (legs.coxa[0].chunk(s), legs.coxa[1].chunk(s))
-        } else {
-            let (cos_alpha, sin_alpha) = (c.cos_alpha.chunk(s), c.sin_alpha.chunk(s));
-            let b1 = c1 * cos_alpha + c2 * sin_alpha;
-            let z = c2 * cos_alpha - c1 * sin_alpha;
-            origin += c0 * c.a.chunk(s) + z * c.d.chunk(s);
-            (b1, z)
-        };
+        let (cos_alpha, sin_alpha) = (c.cos_alpha.chunk(s), c.sin_alpha.chunk(s));
+        let b1 = c1 * cos_alpha + c2 * sin_alpha;
+        let z = c2 * cos_alpha - c1 * sin_alpha;
+        origin += c0 * c.a.chunk(s) + z * c.d.chunk(s);
         let x = c0 * cos[k] + b1 * sin[k];
         let y = b1 * cos[k] - c0 * sin[k];
         let rot = Mat3s([x, y, z]);
