@@ -179,6 +179,7 @@ fn reachable_radius(robot: &Robot, leg: usize, normal: &Vector2<f64>, height: f6
 pub type Extremes = [[Vector2<f64>; 2]; 6];
 
 /// The six AEP and PEP points of a command.
+#[inline]
 pub fn extremes(normal: &[Vector2<f64>; 6], cmd: &GaitCommand) -> Extremes {
     let d = Vector2::new(cmd.direction.cos(), cmd.direction.sin()) * (cmd.step_length / 2.0);
     // The turn back is the turn forward inverted (sine odd, cosine even: the same bits as
@@ -227,6 +228,7 @@ impl LegGeometry {
     }
 
     /// The first constraint a foot point breaks, if any.
+    #[inline]
     fn point_violation(&self, leg: usize, p: &Vector2<f64>, extreme: Extreme) -> Option<Reason> {
         let id = LegId::ALL[leg];
         let r = (p - self.coxa[leg]).norm();
@@ -281,6 +283,7 @@ impl LegGeometry {
 
     /// [`LegGeometry::resolve`], with the granted command's extreme positions
     /// ([`extremes`]; a command that needs no limiting has had them worked out already).
+    #[inline]
     pub fn resolve_with_extremes(
         &self,
         cmd: &GaitCommand,

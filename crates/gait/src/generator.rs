@@ -652,7 +652,26 @@ impl Generator {
     }
 
     /// Advance by `dt` s under `cmd`.
+    ///
+    /// On a CPU with AVX2 the tick runs a build of itself for that instruction set (the same
+    /// arithmetic, so the same bits: tested).
     pub fn step(&mut self, cmd: &GaitCommand, dt: f64) -> Result<&GaitOutput, GaitError> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            return unsafe { self.step_avx2(cmd, dt) };
+        }
+        self.step_baseline(cmd, dt)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn step_avx2(&mut self, cmd: &GaitCommand, dt: f64) -> Result<&GaitOutput, GaitError> {
+        self.step_baseline(cmd, dt)
+    }
+
+    #[inline(always)]
+    fn step_baseline(&mut self, cmd: &GaitCommand, dt: f64) -> Result<&GaitOutput, GaitError> {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(GaitError::Period(dt));
         }
@@ -845,5 +864,42 @@ impl Generator {
         self.phase = next;
         o.phase = next;
         Ok(&self.out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The AVX2 build of the tick and the baseline build give the same output (Debug prints
+    /// each number's shortest round-trip digits, so equal text is equal bits), under a command
+    /// that changes every tick, turns, reverses and stops.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn both_builds_of_the_tick_give_the_same_bits() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            eprintln!("this CPU has no AVX2: only the baseline build of the tick runs here");
+            return;
+        }
+        let robot = Robot::seed();
+        let cfg = GaitConfig::default_gait();
+        let mut a = Generator::new(&robot, &cfg).unwrap();
+        let mut b = Generator::new(&robot, &cfg).unwrap();
+        for k in 0..1500 {
+            let t = k as f64 * 0.02;
+            let cmd = if k % 500 > 450 {
+                GaitCommand::STOP
+            } else {
+                GaitCommand {
+                    step_length: 0.06 * (0.3 * t).sin(),
+                    direction: 0.8 * (0.11 * t).cos(),
+                    rotation: 0.08 * (0.07 * t).sin(),
+                }
+            };
+            let oa = format!("{:?}", a.step_baseline(&cmd, 0.02).unwrap());
+            // SAFETY: the CPU has AVX2, checked above.
+            let ob = format!("{:?}", unsafe { b.step_avx2(&cmd, 0.02) }.unwrap());
+            assert_eq!(oa, ob, "tick {k}");
+        }
     }
 }

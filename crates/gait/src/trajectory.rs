@@ -88,6 +88,7 @@ impl SwingProfile {
     }
 
     /// The monotone cubic through the knots at `s`, with knot k's tangent `tangent(k)`.
+    #[inline]
     fn height_with(&self, s: f64, tangent: impl Fn(usize) -> f64) -> f64 {
         let n = self.heights.len();
         if n == 0 {
@@ -128,6 +129,7 @@ impl SwingCurve {
     }
 
     /// Height above the ground at swing phase `s` ∈ [0, 1].
+    #[inline]
     pub fn height(&self, s: f64) -> f64 {
         self.profile.height_with(s, |k| self.tangents[k])
     }

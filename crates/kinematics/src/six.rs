@@ -179,6 +179,7 @@ impl SixLegs {
 
     /// The first candidate of each leg for foot targets in the body frame: `Some` where it is
     /// a solution within the joint limits, `None` where the leg needs the full search.
+    #[inline(always)]
     pub fn solve(&self, targets: &[Vector3<f64>; 6]) -> [Option<LegAngles>; 6] {
         let mut out = [None; 6];
         for (k, c) in self.pairs.iter().enumerate() {
