@@ -16,6 +16,8 @@
 //! also check the joint limits through the inverse kinematics, which has no closed form here.
 
 use hexapod_kinematics::nalgebra::{Rotation2, Vector2, Vector3};
+
+use crate::{rotation2, sin_cos};
 use hexapod_kinematics::{GaitCommand, LegId, Robot};
 use serde::{Deserialize, Serialize};
 
@@ -181,10 +183,11 @@ pub type Extremes = [[Vector2<f64>; 2]; 6];
 /// The six AEP and PEP points of a command.
 #[inline]
 pub fn extremes(normal: &[Vector2<f64>; 6], cmd: &GaitCommand) -> Extremes {
-    let d = Vector2::new(cmd.direction.cos(), cmd.direction.sin()) * (cmd.step_length / 2.0);
-    // The turn back is the turn forward inverted (sine odd, cosine even: the same bits as
-    // `Rotation2::new(−θ/2)` for one sine and cosine fewer).
-    let ra = Rotation2::new(cmd.rotation / 2.0);
+    let ([sd, sa], [cd, ca]) = sin_cos(&[cmd.direction, cmd.rotation / 2.0]);
+    let d = Vector2::new(cd, sd) * (cmd.step_length / 2.0);
+    // The turn back is the turn forward inverted (sine odd, cosine even: the same bits as the
+    // rotation by −θ/2 for one sine and cosine fewer).
+    let ra = rotation2(sa, ca);
     let rp = ra.inverse();
     std::array::from_fn(|i| [ra * (normal[i] + d), rp * (normal[i] - d)])
 }

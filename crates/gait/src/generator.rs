@@ -16,7 +16,7 @@
 //! brings every foot back to its normal position over one cycle; then the generator stands still
 //! until the next command.
 
-use hexapod_kinematics::nalgebra::{Rotation2, Vector2, Vector3};
+use hexapod_kinematics::nalgebra::{Rotation2, Rotation3, Vector2, Vector3};
 use hexapod_kinematics::{BodyPose, GaitCommand, JointAngles, LegId, Robot, SupportPolygon};
 use serde::{Deserialize, Serialize};
 
@@ -24,6 +24,7 @@ use crate::constraints::{ConstraintError, Constraints, Extremes, LegGeometry, Li
 use crate::pattern::{Pattern, PatternError};
 use crate::posture::{BodyOffset, PostureConfig, PostureReport, Stance, scale_to_feasible, solve};
 use crate::trajectory::{ProfileError, SwingCurve, SwingProfile, hermite};
+use crate::{rotation2, sin_cos};
 
 /// The built-in gait settings (`config/gait.toml`).
 pub const DEFAULT_GAIT_TOML: &str = include_str!("../../../config/gait.toml");
@@ -279,6 +280,8 @@ pub struct Generator {
     /// scalar work.
     ramp: Option<(GaitCommand, GaitCommand, f64, GaitCommand)>,
     motion_trig: Option<(f64, f64, Vector2<f64>, Rotation2<f64>)>,
+    /// The last body offset's neutral → body turn (three sines and cosines), while it holds.
+    to_body: Option<(BodyOffset, Rotation3<f64>)>,
     out: GaitOutput,
 }
 
@@ -323,6 +326,7 @@ impl Generator {
             resolved: None,
             ramp: None,
             motion_trig: None,
+            to_body: None,
             out: GaitOutput {
                 feet,
                 swinging: [false; 6],
@@ -626,9 +630,9 @@ impl Generator {
     /// The stride ramped from the current command towards `cmd` over a tick of `dt`: its
     /// velocity vector and its rotation, each by at most its rate of change.
     fn ramped(&self, cmd: &GaitCommand, dt: f64) -> GaitCommand {
-        let stride =
-            |c: &GaitCommand| Vector2::new(c.direction.cos(), c.direction.sin()) * c.step_length;
-        let (now, want) = (stride(&self.current), stride(cmd));
+        let ([s0, s1], [c0, c1]) = sin_cos(&[self.current.direction, cmd.direction]);
+        let now = Vector2::new(c0, s0) * self.current.step_length;
+        let want = Vector2::new(c1, s1) * cmd.step_length;
         let delta = want - now;
         let max = self.max_step_change * dt;
         let next = if delta.norm() > max {
@@ -751,7 +755,14 @@ impl Generator {
             }
         }
         let body = o.body;
-        let to_body = body.rotation().inverse();
+        let to_body = match self.to_body {
+            Some((b, r)) if b == body => r,
+            _ => {
+                let r = body.rotation().inverse();
+                self.to_body = Some((body, r));
+                r
+            }
+        };
         let beta = self.pattern.duty;
         let next = crate::pattern::fraction(self.phase + dt / self.period);
         // The body's commanded motion this tick: v and θ per stance phase.
@@ -760,8 +771,9 @@ impl Generator {
         let (heading, turn) = match self.motion_trig {
             Some((phi, a, h, r)) if phi == g.direction && a == turn_angle => (h, r),
             _ => {
-                let h = Vector2::new(g.direction.cos(), g.direction.sin());
-                let r = Rotation2::new(turn_angle);
+                let ([sh, st], [ch, ct]) = sin_cos(&[g.direction, turn_angle]);
+                let h = Vector2::new(ch, sh);
+                let r = rotation2(st, ct);
                 self.motion_trig = Some((g.direction, turn_angle, h, r));
                 (h, r)
             }

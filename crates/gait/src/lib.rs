@@ -22,3 +22,13 @@ pub use generator::{DEFAULT_GAIT_TOML, GaitConfig, GaitError, GaitOutput, Genera
 pub use pattern::Pattern;
 pub use posture::{BodyOffset, PostureConfig, PostureLimit, PostureReport};
 pub use trajectory::SwingProfile;
+
+pub(crate) use hexapod_kinematics::trig::sin_cos;
+
+/// The plane rotation with sine `s` and cosine `c` (what `Rotation2::new` builds from the C
+/// library's sine and cosine of its angle).
+#[inline]
+pub(crate) fn rotation2(s: f64, c: f64) -> hexapod_kinematics::nalgebra::Rotation2<f64> {
+    use hexapod_kinematics::nalgebra::{Matrix2, Rotation2};
+    Rotation2::from_matrix_unchecked(Matrix2::new(c, -s, s, c))
+}

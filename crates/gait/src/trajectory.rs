@@ -94,11 +94,11 @@ impl SwingProfile {
         if n == 0 {
             return 0.0;
         }
-        let s = s.clamp(0.0, 1.0);
-        let h = 1.0 / (n + 1) as f64;
-        // s ≥ 0 here, so truncation is the floor (without the software `floor` call).
-        let k = ((s / h) as usize).min(n);
-        let t = (s - k as f64 * h) / h;
+        // In knot spacings (the knots are h = 1/(n + 1) apart): no division.
+        let u = s.clamp(0.0, 1.0) * (n + 1) as f64;
+        // u ≥ 0 here, so truncation is the floor (without the software `floor` call).
+        let k = (u as usize).min(n);
+        let t = u - k as f64;
         let (y0, y1, m0, m1) = (self.knot(k), self.knot(k + 1), tangent(k), tangent(k + 1));
         let (t2, t3) = (t * t, t * t * t);
         (2.0 * t3 - 3.0 * t2 + 1.0) * y0

@@ -30,6 +30,7 @@ pub mod io;
 pub mod leg;
 pub mod model;
 mod six;
+pub mod trig;
 pub mod urdf;
 pub mod zmp;
 

@@ -84,57 +84,11 @@ impl<const W: usize> Lanes<W> {
         self.0.iter().sum()
     }
 
-    /// Sine and cosine of each lane, within 2 ε · max(|value|, ¼) of the C library's (an
-    /// absolute bound: near a zero of sine or cosine away from the origin the relative error
-    /// grows, the reduction keeping π/2 to 2⁻⁸⁶ only), tested over ±20 rad; joint angles are
-    /// within a turn. The reduction is to [−π/4, π/4] by the nearest multiple k of π/2
-    /// (Cody–Waite: π/2 in two parts, the first with 33 significant bits so that k times it is
-    /// exact), fdlibm's minimax polynomials for sine and cosine there, and the quadrant k mod 4
-    /// applied by swapping and sign bits. Free of branches and calls, so the lanes are computed
-    /// side by side where the C library's `sincos` takes them one at a time.
+    /// Sine and cosine of each lane ([`hexapod_kinematics::trig::sin_cos`]: within
+    /// 2 ε · max(|value|, ¼) of the C library's, free of branches and calls).
     #[inline(always)]
     pub fn sin_cos(&self) -> (Lanes<W>, Lanes<W>) {
-        // 1.5 · 2⁵²: adding it rounds to an integer, which its low mantissa bits then hold.
-        const ROUND: f64 = 6_755_399_441_055_744.0;
-        const PIO2_HI: f64 = f64::from_bits(0x3FF9_21FB_5440_0000);
-        const PIO2_LO: f64 = 6.077_100_506_506_192e-11; // π/2 − PIO2_HI
-        const S: [f64; 6] = [
-            -1.666_666_666_666_663_2e-1,
-            8.333_333_333_322_49e-3,
-            -1.984_126_982_985_795e-4,
-            2.755_731_370_707_006_8e-6,
-            -2.505_076_025_340_686_3e-8,
-            1.589_690_995_211_55e-10,
-        ];
-        #[allow(clippy::excessive_precision)] // fdlibm's digits, as it prints them
-        const C: [f64; 6] = [
-            4.166_666_666_666_660_2e-2,
-            -1.388_888_888_887_411e-3,
-            2.480_158_728_947_673e-5,
-            -2.755_731_435_139_066_3e-7,
-            2.087_572_321_298_175e-9,
-            -1.135_964_755_778_819_5e-11,
-        ];
-        let mut sin = [0.0; W];
-        let mut cos = [0.0; W];
-        for i in 0..W {
-            let x = self.0[i];
-            let t = x * std::f64::consts::FRAC_2_PI + ROUND;
-            let k = t - ROUND;
-            let quadrant = t.to_bits();
-            let r = (x - k * PIO2_HI) - k * PIO2_LO;
-            let z = r * r;
-            let ps = S[1] + z * (S[2] + z * (S[3] + z * (S[4] + z * S[5])));
-            let s = r + z * r * (S[0] + z * ps);
-            let pc = z * (C[0] + z * (C[1] + z * (C[2] + z * (C[3] + z * (C[4] + z * C[5])))));
-            let c = 1.0 - (0.5 * z - z * pc);
-            // x = r + k π/2: odd k swaps sine and cosine; the signs follow k mod 4.
-            let swap = (quadrant & 1).wrapping_neg();
-            let (s, c) = (s.to_bits(), c.to_bits());
-            let (a, b) = ((s & !swap) | (c & swap), (c & !swap) | (s & swap));
-            sin[i] = f64::from_bits(a ^ ((quadrant & 2) << 62));
-            cos[i] = f64::from_bits(b ^ ((quadrant.wrapping_add(1) & 2) << 62));
-        }
+        let (sin, cos) = hexapod_kinematics::trig::sin_cos(&self.0);
         (Lanes(sin), Lanes(cos))
     }
 }
