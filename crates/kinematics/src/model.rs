@@ -293,7 +293,6 @@ impl LegModel {
     /// d = −0.01 m); θ2, θ3 from the planar femur–tibia triangle by the law of cosines
     /// (eqs. 6.11–6.21). Of the two knee solutions the one inside the tibia's limits is taken
     /// (for the seed's legs only the knee-up one is).
-    #[inline]
     pub fn ik_leg(&self, target: &Vector3<f64>) -> Result<LegAngles, IkError> {
         // The walking workspace's answer (foot outside the coxa axis, knee up, within the
         // limits), as the six-leg lanes work it out, bit for bit; the full search otherwise
@@ -380,7 +379,6 @@ impl LegModel {
     }
 
     /// Inverse kinematics from a foot target in the body frame.
-    #[inline]
     pub fn ik_body(&self, target: &Vector3<f64>) -> Result<LegAngles, IkError> {
         self.ik_leg(&self.to_leg_frame(target))
     }
@@ -529,7 +527,7 @@ impl Robot {
     /// for a leg that needs the full search ([`LegModel::ik_body`], which names the error).
     #[inline]
     pub fn ik_body_first(&self, feet: &[Vector3<f64>; 6]) -> [Option<LegAngles>; 6] {
-        self.six.solve(feet)
+        self.six.solve_inline(feet)
     }
 
     /// Inverse kinematics for one foot target given in the world frame.

@@ -179,8 +179,14 @@ impl SixLegs {
 
     /// The first candidate of each leg for foot targets in the body frame: `Some` where it is
     /// a solution within the joint limits, `None` where the leg needs the full search.
-    #[inline(always)]
     pub fn solve(&self, targets: &[Vector3<f64>; 6]) -> [Option<LegAngles>; 6] {
+        self.solve_inline(targets)
+    }
+
+    /// [`SixLegs::solve`], inlined into its caller (the gait's tick, which is built for AVX2
+    /// where the CPU has it).
+    #[inline(always)]
+    pub fn solve_inline(&self, targets: &[Vector3<f64>; 6]) -> [Option<LegAngles>; 6] {
         let mut out = [None; 6];
         for (k, c) in self.pairs.iter().enumerate() {
             let v = f64x2::from;
