@@ -68,15 +68,44 @@ mod tests {
     }
 
     proptest! {
-        /// Against the C library's, over a few turns either way, one value and three at once.
+        /// Against the C library's over joint angles and beyond, six lanes at once, and one
+        /// value alone giving the same bits as in a lane.
         #[test]
-        fn sin_cos_matches_the_c_library(x in -20.0f64..20.0, y in -20.0f64..20.0) {
-            let ([s], [c]) = sin_cos(&[x]);
-            let (rs, rc) = x.sin_cos();
-            prop_assert!(close(s, rs) && close(c, rc), "{x}: {s}, {c} vs {rs}, {rc}");
-            let (s3, c3) = sin_cos(&[y, x, -y]);
-            prop_assert_eq!((s3[1].to_bits(), c3[1].to_bits()), (s.to_bits(), c.to_bits()));
-            prop_assert_eq!((s3[2], c3[2]), (-s3[0], c3[0]));
+        fn sin_cos_matches_the_c_library(x in prop::array::uniform6(-20.0f64..20.0)) {
+            let (s, c) = sin_cos(&x);
+            for (i, xi) in x.iter().enumerate() {
+                let (rs, rc) = xi.sin_cos();
+                prop_assert!(close(s[i], rs), "sin {}: {} vs {}", xi, s[i], rs);
+                prop_assert!(close(c[i], rc), "cos {}: {} vs {}", xi, c[i], rc);
+            }
+            let ([s0], [c0]) = sin_cos(&[x[0]]);
+            prop_assert_eq!((s0.to_bits(), c0.to_bits()), (s[0].to_bits(), c[0].to_bits()));
         }
+    }
+
+    /// Each quadrant and its boundaries, both signs.
+    #[test]
+    fn sin_cos_in_every_quadrant() {
+        use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
+        for k in -8..=8 {
+            let base = k as f64 * FRAC_PI_4;
+            let x = [
+                base,
+                base + 1e-9,
+                base - 1e-9,
+                base + 0.3,
+                base - 0.3,
+                -base,
+            ];
+            let (s, c) = sin_cos(&x);
+            for (i, xi) in x.iter().enumerate() {
+                let (rs, rc) = xi.sin_cos();
+                assert!(close(s[i], rs), "sin {xi}: {} vs {rs}", s[i]);
+                assert!(close(c[i], rc), "cos {xi}: {} vs {rc}", c[i]);
+            }
+        }
+        let (s, c) = sin_cos(&[0.0, FRAC_PI_2]);
+        assert_eq!((s[0], c[0]), (0.0, 1.0));
+        assert_eq!(s[1], 1.0);
     }
 }
