@@ -280,8 +280,9 @@ pub struct Generator {
     /// scalar work.
     ramp: Option<(GaitCommand, GaitCommand, f64, GaitCommand)>,
     motion_trig: Option<(f64, f64, Vector2<f64>, Rotation2<f64>)>,
-    /// The last body offset's neutral → body turn (three sines and cosines), while it holds.
-    to_body: Option<(BodyOffset, Rotation3<f64>)>,
+    /// The last body offset's neutral → body turn (three sines and cosines) by its roll, pitch
+    /// and yaw's bits, while they hold.
+    to_body: Option<([u64; 3], Rotation3<f64>)>,
     out: GaitOutput,
 }
 
@@ -755,11 +756,12 @@ impl Generator {
             }
         }
         let body = o.body;
+        let angles = [body.roll, body.pitch, body.yaw].map(f64::to_bits);
         let to_body = match self.to_body {
-            Some((b, r)) if b == body => r,
+            Some((a, r)) if a == angles => r,
             _ => {
                 let r = body.rotation().inverse();
-                self.to_body = Some((body, r));
+                self.to_body = Some((angles, r));
                 r
             }
         };
@@ -899,6 +901,22 @@ mod tests {
         let mut b = Generator::new(&robot, &cfg).unwrap();
         for k in 0..1500 {
             let t = k as f64 * 0.02;
+            // The body leans and shifts now and then (the posture's turn and its reuse).
+            if k % 300 == 100 {
+                let lean = BodyOffset {
+                    translation: Vector3::new(0.01, -0.005, 0.005),
+                    roll: 0.05,
+                    pitch: -0.04,
+                    yaw: 0.03,
+                };
+                let request = if k % 600 == 100 {
+                    lean
+                } else {
+                    BodyOffset::ZERO
+                };
+                a.set_body(request);
+                b.set_body(request);
+            }
             let cmd = if k % 500 > 450 {
                 GaitCommand::STOP
             } else {

@@ -199,7 +199,8 @@ impl FeetContact {
         let s = Lanes::splat;
         let (k, c1) = (params.stiffness_n_m, params.damping_n_s_m);
         let depth = s(floor_z) - p.z;
-        let touching = depth.gt(&zero);
+        // In the air where the depth is at most zero (so a NaN depth touches, as for one foot).
+        let touching = depth.le(&zero).not();
         let touchdown = touching.and_not(&self.in_contact);
         self.anchor_x = touchdown.select(&p.x, &self.anchor_x);
         self.anchor_y = touchdown.select(&p.y, &self.anchor_y);
@@ -272,7 +273,10 @@ mod tests {
                 1..40,
             ),
             stick_slip in any::<bool>(),
-            mu in 0.0f64..1.2,
+            mu in prop_oneof![Just(0.0), 0.0f64..1.2],
+            // Feet at rest, and a foot whose height is not a number.
+            at_rest in any::<bool>(),
+            nan_foot in prop::option::of(0usize..N),
             // Large moves slide, small ones stick.
             scale in prop_oneof![Just(1.0), Just(1e-3)],
         ) {
@@ -289,6 +293,12 @@ mod tests {
                 for (i, &(z, x, y, vx, vy, vz)) in step.iter().enumerate() {
                     p.set(i, &Vector3::new(x * scale, y * scale, floor + z));
                     v.set(i, &Vector3::new(vx * scale, vy * scale, vz));
+                    if at_rest && i % 2 == 0 {
+                        v.set(i, &Vector3::zeros());
+                    }
+                }
+                if let Some(i) = nan_foot {
+                    p.z.0[i] = f64::NAN;
                 }
                 let got = six.update(&params, &p, &v, floor);
                 for (i, foot) in one.iter_mut().enumerate() {

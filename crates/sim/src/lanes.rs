@@ -3,8 +3,9 @@
 //! which the compiler turns into SIMD instructions.
 //!
 //! The width is a parameter (six by default): a long chain of vector algebra runs faster on
-//! two legs at a time ([`Lanes::chunk`]), whose vectors fit the CPU's registers, than on six,
-//! whose intermediates spill to memory.
+//! chunks of legs ([`Lanes::chunk`]) whose vectors fit the CPU's registers — two at a time with
+//! 128-bit vectors, four and then two with 256-bit ones — than on six, whose intermediates spill
+//! to memory.
 
 // Lane loops index several arrays at once, the form the vectorizer handles best.
 #![allow(clippy::needless_range_loop)]
@@ -165,6 +166,16 @@ impl<const W: usize> Mask<W> {
         let mut m = [0; W];
         for i in 0..W {
             m[i] = self.0[i] & o.0[i];
+        }
+        Mask(m)
+    }
+
+    /// Where `self` does not hold.
+    #[inline(always)]
+    pub fn not(&self) -> Mask<W> {
+        let mut m = [0; W];
+        for i in 0..W {
+            m[i] = !self.0[i];
         }
         Mask(m)
     }

@@ -25,6 +25,8 @@ use crate::thesis::SpatialInertia;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Chunks {
     Twos,
+    // (Built by the AVX2 step only, which exists on x86-64.)
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     FourTwo,
 }
 

@@ -134,7 +134,8 @@ impl ServoState {
 
 impl ServoStep {
     /// [`ServoState::step`] for `W` servos side by side: the law written in lanes, selections
-    /// for its branches (the same bits, tested): angles, velocities and filtered loads in place, the accelerations returned.
+    /// for its branches (the same bits, tested); angles, velocities and filtered loads in
+    /// place, the accelerations returned.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     pub(crate) fn step_lanes<const W: usize>(
@@ -173,8 +174,8 @@ impl ServoStep {
         qdd
     }
 
-    /// The servo law: (angle, velocity, load) at k → at k + 1, and the acceleration. Written
-    /// without branches (clamps and limit stops are selections) so that lanes vectorize.
+    /// The servo law: (angle, velocity, load) at k → at k + 1, and the acceleration (one servo;
+    /// [`Self::step_lanes`] is the same law in lanes).
     #[inline(always)]
     fn law(
         &self,

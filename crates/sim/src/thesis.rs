@@ -17,7 +17,8 @@
 //!
 //! # Speed
 //! The legs' pass ([`crate::legs`]) is Newton–Euler in body coordinates fused with the forward
-//! kinematics, run for the legs side by side in SIMD lanes, two at a time ([`crate::lanes`]); the
+//! kinematics, run for the legs side by side in SIMD lanes, two at a time, or four and then two
+//! in the step's AVX2 build ([`crate::lanes`]); the
 //! contacts' stiffness and damping enter the solve as one lane-wise sum; the 6×6 system is
 //! solved by block elimination on its 3×3 blocks (two cofactor inverses) rather than a
 //! Cholesky factorization's six dependent square roots. No step allocates.
@@ -546,7 +547,7 @@ impl ThesisModel {
     ///
     /// On a CPU with AVX2 the step runs a build of itself for 256-bit vectors (the legs four
     /// and two at a time instead of two, two and two); the arithmetic is the same, so are the
-    /// bits (tested), and a log replays the same on either kind of machine.
+    /// bits (tested): on a machine, either build replays a log exactly.
     pub fn step(&mut self, targets: &JointAngles) -> Result<&SimState, SimError> {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
@@ -837,13 +838,8 @@ mod tests {
     use nalgebra::Point3;
     use proptest::prelude::*;
 
-    /// The step's ZMP against SPEC §9's sum over the 19 bodies as mass points, each link's
-    /// acceleration from the seed's own Newton–Euler pass at the step's final body acceleration
-    /// (so the correction for the solve's change of acceleration is checked too), over a yawed,
-    /// tilted tripod walk.
     /// The AVX2 build of the step (legs four and two at a time) and the baseline build (two at
-    /// a time) give the same bits over a walk with both friction models, so a log replays the
-    /// same on either kind of machine.
+    /// a time) give the same bits over a walk with both friction models.
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn both_builds_of_the_step_give_the_same_bits() {
@@ -897,6 +893,10 @@ mod tests {
         }
     }
 
+    /// The step's ZMP against SPEC §9's sum over the 19 bodies as mass points, each link's
+    /// acceleration from the seed's own Newton–Euler pass at the step's final body acceleration
+    /// (so the correction for the solve's change of acceleration is checked too), over a yawed,
+    /// tilted tripod walk.
     #[test]
     fn the_zmp_is_the_nineteen_mass_points_zmp() {
         let robot = Robot::seed();
