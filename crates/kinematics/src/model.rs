@@ -530,6 +530,41 @@ impl Robot {
         self.six.solve_inline(feet)
     }
 
+    /// [`Robot::ik_body_first`] for one leg (its lane of its pair of legs, the same bits),
+    /// inlined into the caller.
+    #[inline(always)]
+    pub fn ik_body_first_one(&self, leg: LegId, foot: &Vector3<f64>) -> Option<LegAngles> {
+        self.six.solve_one(leg.index(), foot)
+    }
+
+    /// [`Robot::ik_body_first`] in AVX registers (four legs, then two), inlined into the
+    /// caller: the same bits.
+    ///
+    /// # Safety
+    /// The CPU has AVX2 (`is_x86_feature_detected!("avx2")`). For speed the caller is built for
+    /// it (`#[target_feature(enable = "avx2")]`), so that the lanes' operations inline.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    pub unsafe fn ik_body_first_avx2(&self, feet: &[Vector3<f64>; 6]) -> [Option<LegAngles>; 6] {
+        // SAFETY: the caller's condition.
+        unsafe { self.six.solve_avx2(feet) }
+    }
+
+    /// [`Robot::ik_body_first_one`] in AVX registers: the same bits.
+    ///
+    /// # Safety
+    /// As for [`Robot::ik_body_first_avx2`].
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    pub unsafe fn ik_body_first_one_avx2(
+        &self,
+        leg: LegId,
+        foot: &Vector3<f64>,
+    ) -> Option<LegAngles> {
+        // SAFETY: the caller's condition.
+        unsafe { self.six.solve_one_avx2(leg.index(), foot) }
+    }
+
     /// Inverse kinematics for one foot target given in the world frame.
     pub fn ik_world(
         &self,

@@ -368,10 +368,14 @@ proptest! {
         let first = r.ik_body_first(&feet);
         for (i, l) in LegId::ALL.iter().enumerate() {
             let leg = r.leg(*l);
-            // Where the lanes answer, a leg alone answers the same, to the bit.
+            // Where the lanes answer, a leg alone answers the same, to the bit, and so does its
+            // lane alone (and `ik_body_each`, which runs an AVX2 build where the CPU has one).
+            let bits = |q: Option<[f64; 3]>| q.map(|q| q.map(f64::to_bits));
+            prop_assert_eq!(bits(first[i]), bits(r.ik_body_first_one(*l, &feet[i])), "{}", l);
             if let Some(q) = first[i] {
                 let alone = leg.ik_body(&feet[i]).unwrap();
                 prop_assert_eq!(q.map(f64::to_bits), alone.map(f64::to_bits), "{}", l);
+                prop_assert_eq!(bits(Some(q)), bits(each[i].as_ref().ok().copied()), "{}", l);
             }
             let search = leg.ik_leg_search(&leg.to_leg_frame(&feet[i]));
             match (&each[i], search) {
