@@ -18,6 +18,7 @@
 use hexapod_kinematics::nalgebra::{Rotation2, Vector2, Vector3};
 
 use crate::{rotation2, sin_cos};
+use hexapod_kinematics::lanes::Lanes;
 use hexapod_kinematics::{GaitCommand, LegId, Robot};
 use serde::{Deserialize, Serialize};
 
@@ -124,6 +125,20 @@ pub struct LegGeometry {
     /// the stance height (see [`reachable_radius`]): a point inside it needs no inverse
     /// kinematics to pass the joint-limit check.
     reachable: [f64; 6],
+    /// The same, lane by lane for the twelve extreme positions (leg-major: lane 2 leg + e, AEP
+    /// then PEP), for [`LegGeometry::plainly_feasible`].
+    points: PointLanes,
+}
+
+/// Per extreme position: its leg's coxa joint and normal position (x, y), the square of the
+/// leg's [`reachable_radius`], and its domain's bounds widened by [`EPS`].
+#[derive(Debug, Clone, Copy)]
+struct PointLanes {
+    coxa: [Lanes<12>; 2],
+    normal: [Lanes<12>; 2],
+    reachable2: Lanes<12>,
+    lo: Lanes<12>,
+    hi: Lanes<12>,
 }
 
 /// Feasibility slack: a boundary point counts as inside (m, or rad for angles).
@@ -181,7 +196,7 @@ fn reachable_radius(robot: &Robot, leg: usize, normal: &Vector2<f64>, height: f6
 pub type Extremes = [[Vector2<f64>; 2]; 6];
 
 /// The six AEP and PEP points of a command.
-#[inline]
+#[inline(always)]
 pub fn extremes(normal: &[Vector2<f64>; 6], cmd: &GaitCommand) -> Extremes {
     let ([sd, sa], [cd, ca]) = sin_cos(&[cmd.direction, cmd.rotation / 2.0]);
     let d = Vector2::new(cd, sd) * (cmd.step_length / 2.0);
@@ -189,7 +204,11 @@ pub fn extremes(normal: &[Vector2<f64>; 6], cmd: &GaitCommand) -> Extremes {
     // rotation by −θ/2 for one sine and cosine fewer).
     let ra = rotation2(sa, ca);
     let rp = ra.inverse();
-    std::array::from_fn(|i| [ra * (normal[i] + d), rp * (normal[i] - d)])
+    let mut ext = [[Vector2::zeros(); 2]; 6];
+    for (e, n) in ext.iter_mut().zip(normal) {
+        *e = [ra * (n + d), rp * (n - d)];
+    }
+    ext
 }
 
 impl LegGeometry {
@@ -202,7 +221,16 @@ impl LegGeometry {
             LegId::L1 | LegId::R1 => (c.domain_x, f64::INFINITY),
             LegId::L3 | LegId::R3 => (f64::NEG_INFINITY, -c.domain_x),
         });
-        let reachable = std::array::from_fn(|i| reachable_radius(robot, i, &normal[i], height));
+        let reachable: [f64; 6] =
+            std::array::from_fn(|i| reachable_radius(robot, i, &normal[i], height));
+        let by_point = |f: &dyn Fn(usize) -> f64| Lanes(std::array::from_fn(|k| f(k / 2)));
+        let points = PointLanes {
+            coxa: [by_point(&|i| coxa[i].x), by_point(&|i| coxa[i].y)],
+            normal: [by_point(&|i| normal[i].x), by_point(&|i| normal[i].y)],
+            reachable2: by_point(&|i| reachable[i].powi(2)),
+            lo: by_point(&|i| domain[i].0 - EPS),
+            hi: by_point(&|i| domain[i].1 + EPS),
+        };
         let mut g = Self {
             robot: robot.clone(),
             normal,
@@ -212,6 +240,7 @@ impl LegGeometry {
             c,
             standing: None,
             reachable,
+            points,
         };
         g.standing = g.violation(&GaitCommand::STOP);
         g
@@ -256,7 +285,8 @@ impl LegGeometry {
     }
 
     /// The radius about leg `leg`'s normal position within which the joint limits are known to
-    /// allow every foot point (see [`reachable_radius`]).
+    /// allow every foot point (24 rays from the normal position, bisected to the first refused
+    /// point, less a fifth).
     pub fn reachable_radius(&self, leg: LegId) -> f64 {
         self.reachable[leg.index()]
     }
@@ -266,8 +296,42 @@ impl LegGeometry {
         self.violation_at(&extremes(&self.normal, cmd))
     }
 
+    /// Whether every one of the extreme positions `ext` is plainly within every constraint:
+    /// inside its annulus and its domain, and within the disk about its normal position where
+    /// the joint limits are known to hold (no inverse kinematics needed). The twelve points are
+    /// checked side by side, with the same arithmetic as [`LegGeometry::point_violation`]'s, so
+    /// `true` is its `None` for each; `false` (something breaks, or is near enough to need the
+    /// kinematics) leaves it to the one-by-one check, which names the first violation.
+    #[inline(always)]
+    fn plainly_feasible(&self, ext: &Extremes) -> bool {
+        let c = &self.points;
+        let (x, y) = (
+            Lanes::<12>(std::array::from_fn(|k| ext[k / 2][k % 2].x)),
+            Lanes::<12>(std::array::from_fn(|k| ext[k / 2][k % 2].y)),
+        );
+        let (dx, dy) = (x - c.coxa[0], y - c.coxa[1]);
+        let r = (dx * dx + dy * dy).sqrt();
+        let (nx, ny) = (x - c.normal[0], y - c.normal[1]);
+        let ok = r
+            .ge(&Lanes::splat(self.c.reach_min - EPS))
+            .and(&r.le(&Lanes::splat(self.c.reach_max + EPS)))
+            .and(&x.ge(&c.lo))
+            .and(&x.le(&c.hi))
+            .and(&(nx * nx + ny * ny).lt(&c.reachable2));
+        ok.0.iter().all(|&m| m != 0)
+    }
+
     /// The first constraint the extreme positions `ext` break, if any.
+    #[inline(always)]
     fn violation_at(&self, ext: &Extremes) -> Option<Reason> {
+        if self.plainly_feasible(ext) {
+            return None;
+        }
+        self.violation_in_order(ext)
+    }
+
+    /// [`LegGeometry::violation_at`] point by point, in the legs' order, AEP before PEP.
+    fn violation_in_order(&self, ext: &Extremes) -> Option<Reason> {
         for (leg, [a, p]) in ext.iter().enumerate() {
             if let Some(r) = self
                 .point_violation(leg, a, Extreme::Aep)
@@ -286,7 +350,9 @@ impl LegGeometry {
 
     /// [`LegGeometry::resolve`], with the granted command's extreme positions
     /// ([`extremes`]; a command that needs no limiting has had them worked out already).
-    #[inline]
+    /// Inlined into the caller: a command that needs no limiting (the common case, which the
+    /// gait's tick meets every time its command changes) is resolved in the caller's build.
+    #[inline(always)]
     pub fn resolve_with_extremes(
         &self,
         cmd: &GaitCommand,
@@ -330,6 +396,18 @@ impl LegGeometry {
             limits.granted = want;
             return Ok((limits, ext));
         };
+        Ok(self.lower(want, limits, reason, solver))
+    }
+
+    /// The rest of [`LegGeometry::resolve_with_extremes`] for a command `want` that breaks a
+    /// constraint (`reason`, the first): lower v, then θ.
+    fn lower(
+        &self,
+        mut want: GaitCommand,
+        mut limits: Limits,
+        reason: Reason,
+        solver: Solver,
+    ) -> (Limits, Extremes) {
         // Lower v first (direction matters more than speed); when no v ≥ 0 fits, v = 0.
         if want.step_length > 0.0 {
             let v = match solver {
@@ -354,7 +432,7 @@ impl LegGeometry {
             limits.rotation = Some(reason);
         }
         limits.granted = want;
-        Ok((limits, extremes(&self.normal, &want)))
+        (limits, extremes(&self.normal, &want))
     }
 
     /// Closed form: the largest v ≤ the command's at which every reach and domain constraint
@@ -521,5 +599,87 @@ pub fn wrap(a: f64) -> f64 {
         w - 2.0 * std::f64::consts::PI
     } else {
         w
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The side-by-side check passes only extreme positions that the one-by-one check
+        /// passes too: over commands from a standstill to far beyond the reach, at heights
+        /// from low to high.
+        #[test]
+        fn the_side_by_side_check_agrees_with_the_one_by_one(
+            v in 0.0f64..0.08,
+            phi in -4.0f64..4.0,
+            theta in -0.4f64..0.4,
+            height in 0.12f64..0.17,
+            domain_x in 0.0f64..0.15,
+            reach in (0.0f64..0.12, 0.1f64..0.2),
+        ) {
+            // Bounds that bind near the normal positions too (the seed's do not: there the
+            // joint limits' disk is inside them).
+            let c = Constraints {
+                domain_x,
+                reach_min: reach.0,
+                reach_max: reach.1,
+                ..Constraints::default()
+            };
+            let g = LegGeometry::new(&Robot::seed(), height, c);
+            let cmd = GaitCommand { step_length: v, direction: phi, rotation: theta };
+            let ext = extremes(g.normal(), &cmd);
+            if g.plainly_feasible(&ext) {
+                prop_assert_eq!(g.violation_in_order(&ext), None);
+            }
+        }
+    }
+
+    #[test]
+    fn the_side_by_side_check_passes_a_walking_stride() {
+        let g = LegGeometry::new(
+            &Robot::seed(),
+            Robot::seed().standing_height,
+            Constraints::default(),
+        );
+        let ext = extremes(g.normal(), &GaitCommand::forward(0.05));
+        assert!(g.plainly_feasible(&ext));
+        assert_eq!(g.violation_in_order(&ext), None);
+        // Most of the strides a walk asks for pass side by side (so the proptest above
+        // compares something): every direction, lengths to 5 cm, turns to ±0.2 rad.
+        let mut plain = 0;
+        for k in 0..400 {
+            let t = k as f64;
+            let cmd = GaitCommand {
+                step_length: 0.05 * (t * 0.37).fract(),
+                direction: std::f64::consts::TAU * (t * 0.61).fract(),
+                rotation: 0.4 * ((t * 0.29).fract() - 0.5),
+            };
+            let ext = extremes(g.normal(), &cmd);
+            if g.plainly_feasible(&ext) {
+                plain += 1;
+                assert_eq!(g.violation_in_order(&ext), None, "{cmd:?}");
+            }
+        }
+        assert!(plain > 200, "{plain} of 400 strides passed side by side");
+        let far = extremes(g.normal(), &GaitCommand::forward(0.3));
+        assert!(!g.plainly_feasible(&far));
+        assert!(g.violation_in_order(&far).is_some());
+        // Just outside a domain, within the joint limits' disk: a middle foot 5 mm past
+        // x = 0.02, a front one 12 mm short of x = 0.15.
+        for domain_x in [0.02, 0.15] {
+            let c = Constraints {
+                domain_x,
+                ..Constraints::default()
+            };
+            let g = LegGeometry::new(&Robot::seed(), Robot::seed().standing_height, c);
+            assert!(!g.plainly_feasible(&ext), "domain {domain_x}");
+            assert!(
+                matches!(g.violation_in_order(&ext), Some(Reason::Domain { .. })),
+                "domain {domain_x}"
+            );
+        }
     }
 }

@@ -659,24 +659,30 @@ impl Generator {
     /// Advance by `dt` s under `cmd`.
     ///
     /// On a CPU with AVX2 the tick runs a build of itself for that instruction set (the same
-    /// arithmetic, so the same bits: tested).
+    /// operations in every lane, so the same bits: tested).
     pub fn step(&mut self, cmd: &GaitCommand, dt: f64) -> Result<&GaitOutput, GaitError> {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2, checked just above.
             return unsafe { self.step_avx2(cmd, dt) };
         }
-        self.step_baseline(cmd, dt)
+        self.step_with::<false>(cmd, dt)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn step_avx2(&mut self, cmd: &GaitCommand, dt: f64) -> Result<&GaitOutput, GaitError> {
-        self.step_baseline(cmd, dt)
+        self.step_with::<true>(cmd, dt)
     }
 
+    /// The tick; `AVX2` only from [`Generator::step_avx2`], built for AVX2 and called only
+    /// where the CPU has it (the six-leg inverse kinematics then in AVX registers).
     #[inline(always)]
-    fn step_baseline(&mut self, cmd: &GaitCommand, dt: f64) -> Result<&GaitOutput, GaitError> {
+    fn step_with<const AVX2: bool>(
+        &mut self,
+        cmd: &GaitCommand,
+        dt: f64,
+    ) -> Result<&GaitOutput, GaitError> {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(GaitError::Period(dt));
         }
@@ -719,8 +725,10 @@ impl Generator {
         let at_rest = g.step_length == 0.0 && g.rotation == 0.0;
         let o = &mut self.out;
         o.limits = limits;
-        o.aep = ext.map(|e| e[0]);
-        o.pep = ext.map(|e| e[1]);
+        for (leg, [aep, pep]) in ext.iter().enumerate() {
+            o.aep[leg] = *aep;
+            o.pep[leg] = *pep;
+        }
         // Every foot on the ground at its normal position (a swing that has only just begun is
         // still on the ground): stand still, with no leg in the air, until the next command.
         let settled = o
@@ -837,20 +845,47 @@ impl Generator {
         }
         let tries: [Vector3<f64>; 6] =
             std::array::from_fn(|leg| to_body * (o.feet[leg] + steps[leg] - body.translation));
-        let mut first = robot.ik_body_first(&tries);
+        #[cfg(target_arch = "x86_64")]
+        let first = if AVX2 {
+            // SAFETY: `AVX2` is set by `step_avx2` alone, built for AVX2 and run only where
+            // the CPU has it.
+            unsafe { robot.ik_body_first_avx2(&tries) }
+        } else {
+            robot.ik_body_first(&tries)
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let first = robot.ik_body_first(&tries);
         for leg in 0..6 {
             let foot = o.feet[leg];
             let mut step = steps[leg];
             // No jump the servos cannot follow, joint by joint: the step is scaled back until
             // every joint is within its limit.
-            let model = robot.leg(LegId::ALL[leg]);
+            let id = LegId::ALL[leg];
+            let model = robot.leg(id);
             let q0 = o.joints[leg];
             let max_dq = self.max_joint_speed * dt;
             let mut solved = None;
-            for _ in 0..8 {
-                let ik = match first[leg].take() {
+            for attempt in 0..8 {
+                // The lanes' answer (the six legs' first tries at once, a retry in its leg's
+                // lane alone), the full search where they have none.
+                let (target, lanes) = if attempt == 0 {
+                    (tries[leg], first[leg])
+                } else {
+                    let target = to_body * (foot + step - body.translation);
+                    #[cfg(target_arch = "x86_64")]
+                    let lanes = if AVX2 {
+                        // SAFETY: as for the six above.
+                        unsafe { robot.ik_body_first_one_avx2(id, &target) }
+                    } else {
+                        robot.ik_body_first_one(id, &target)
+                    };
+                    #[cfg(not(target_arch = "x86_64"))]
+                    let lanes = robot.ik_body_first_one(id, &target);
+                    (target, lanes)
+                };
+                let ik = match lanes {
                     Some(q) => Ok(q),
-                    None => model.ik_body(&(to_body * (foot + step - body.translation))),
+                    None => model.ik_leg_search(&model.to_leg_frame(&target)),
                 };
                 match ik {
                     Ok(q) => {
@@ -881,14 +916,13 @@ impl Generator {
     }
 }
 
-#[cfg(test)]
+#[cfg(all(test, target_arch = "x86_64"))]
 mod tests {
     use super::*;
 
     /// The AVX2 build of the tick and the baseline build give the same output (Debug prints
     /// each number's shortest round-trip digits, so equal text is equal bits), under a command
     /// that changes every tick, turns, reverses and stops.
-    #[cfg(target_arch = "x86_64")]
     #[test]
     fn both_builds_of_the_tick_give_the_same_bits() {
         if !std::arch::is_x86_feature_detected!("avx2") {
@@ -926,7 +960,7 @@ mod tests {
                     rotation: 0.08 * (0.07 * t).sin(),
                 }
             };
-            let oa = format!("{:?}", a.step_baseline(&cmd, 0.02).unwrap());
+            let oa = format!("{:?}", a.step_with::<false>(&cmd, 0.02).unwrap());
             // SAFETY: the CPU has AVX2, checked above.
             let ob = format!("{:?}", unsafe { b.step_avx2(&cmd, 0.02) }.unwrap());
             assert_eq!(oa, ob, "tick {k}");

@@ -27,6 +27,7 @@ pub mod command;
 pub mod config;
 pub mod dynamics;
 pub mod io;
+pub mod lanes;
 pub mod leg;
 pub mod model;
 mod six;
