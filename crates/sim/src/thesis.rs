@@ -16,9 +16,9 @@
 //! reported, are those of `x₀`, one step old.)
 //!
 //! # Speed
-//! The legs' pass ([`crate::legs`]) is Newton–Euler in body coordinates fused with the forward
+//! The legs' pass (module `legs`) is Newton–Euler in body coordinates fused with the forward
 //! kinematics, run for the legs side by side in SIMD lanes, two at a time, or four and then two
-//! in the step's AVX2 build ([`crate::lanes`]); the
+//! in the step's AVX2 build (module `lanes`); the
 //! contacts' stiffness and damping enter the solve as one lane-wise sum; the 6×6 system is
 //! solved by block elimination on its 3×3 blocks (two cofactor inverses) rather than a
 //! Cholesky factorization's six dependent square roots. No step allocates.
@@ -33,7 +33,7 @@
 //! the new velocity. The servos follow their own discrete model (eqs. 7.1–7.9, with θ updated from the new ω)
 //! as the seed defines it.
 
-use nalgebra::{Matrix3, Matrix6, UnitQuaternion, Vector2, Vector3, Vector6};
+use nalgebra::{Matrix3, Matrix6, Quaternion, UnitQuaternion, Vector2, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
 use hexapod_kinematics::{
@@ -261,6 +261,9 @@ pub struct ThesisModel {
     total_mass: f64,
     /// The body's inertia about its origin (body axes).
     body_inertia_origin: Matrix3<f64>,
+    /// The body's spatial inertia about the body origin ([`SpatialInertia::add`]'s terms for
+    /// it, worked out once).
+    body_spatial: SpatialInertia,
     feet: FeetContact,
     /// Proper acceleration `[a − g; ω̇]` of the body origin, body frame, of the last step.
     accel: Vector6<f64>,
@@ -296,12 +299,22 @@ pub(crate) struct SpatialInertia {
 }
 
 impl SpatialInertia {
-    /// Add a body of mass `m`, centre of mass `c` and inertia `ic` about it (frame axes).
-    fn add(&mut self, m: f64, c: &Vector3<f64>, ic: &Matrix3<f64>) {
-        self.mass += m;
-        self.moment += c * m;
+    /// A body of mass `m`, centre of mass `c` and inertia `ic` about it (frame axes).
+    fn of(m: f64, c: &Vector3<f64>, ic: &Matrix3<f64>) -> Self {
         let c2 = c.norm_squared();
-        self.inertia += ic + (Matrix3::from_diagonal_element(c2) - c * c.transpose()) * m;
+        SpatialInertia {
+            mass: m,
+            moment: c * m,
+            inertia: ic + (Matrix3::from_diagonal_element(c2) - c * c.transpose()) * m,
+        }
+    }
+
+    /// Add the body `o` (about the same origin, in the same axes).
+    #[inline(always)]
+    fn add(&mut self, o: &SpatialInertia) {
+        self.mass += o.mass;
+        self.moment += o.moment;
+        self.inertia += o.inertia;
     }
 
     /// `[F; τ]` for `x = [a; ω̇]`: `[m a − h × ω̇; h × a + I ω̇]`, the product with
@@ -325,6 +338,21 @@ impl SpatialInertia {
         s.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.inertia);
         s
     }
+}
+
+/// `UnitQuaternion::from_scaled_axis(v)` written out so that it inlines (nalgebra's is the
+/// exponential of the pure quaternion v/2, whose scalar part's `exp(0) = 1` multiplies
+/// through): the same operations, the same bits (tested).
+#[inline(always)]
+fn turn_by(v: &Vector3<f64>) -> UnitQuaternion<f64> {
+    let h = v / 2.0;
+    let nn = h.norm_squared();
+    if nn <= f64::EPSILON * f64::EPSILON {
+        return UnitQuaternion::identity();
+    }
+    let n = nn.sqrt();
+    let (sin, cos) = n.sin_cos();
+    UnitQuaternion::new_unchecked(Quaternion::from_parts(cos, h * (sin / n)))
 }
 
 /// `Σ Jᵀ C J` over the feet, body axes, where each foot's `C` is diagonal in world axes with
@@ -491,6 +519,7 @@ impl ThesisModel {
         let total_mass = robot.total_mass();
         let b = &robot.body;
         let body_inertia_origin = b.inertia - skew(&b.com) * skew(&b.com) * b.mass;
+        let body_spatial = SpatialInertia::of(b.mass, &b.com, &b.inertia);
         let mut m = Self {
             robot,
             params,
@@ -508,6 +537,7 @@ impl ThesisModel {
             limits,
             total_mass,
             body_inertia_origin,
+            body_spatial,
             feet: FeetContact::default(),
             accel,
             state: SimState::at_rest(pose, joints),
@@ -639,7 +669,7 @@ impl ThesisModel {
         let legs_reaction = legs_inertia.apply(&self.accel);
         let body = &self.robot.body;
         let mut whole = legs_inertia;
-        whole.add(body.mass, &body.com, &body.inertia);
+        whole.add(&self.body_spatial);
         let c = body.com;
         let i_o = &self.body_inertia_origin;
         let bias = join(
@@ -670,7 +700,7 @@ impl ThesisModel {
         self.velocity += rot * lin * dt;
         self.omega += ang * dt;
         self.position += self.velocity * dt;
-        self.orientation *= UnitQuaternion::from_scaled_axis(self.omega * dt);
+        self.orientation *= turn_by(&(self.omega * dt));
         self.orientation.renormalize();
 
         // Report.
@@ -837,6 +867,42 @@ mod tests {
     use hexapod_kinematics::LegMotion;
     use nalgebra::Point3;
     use proptest::prelude::*;
+
+    proptest! {
+        /// The written-out turn is nalgebra's `from_scaled_axis`, to the bit: body rates
+        /// times a step, down to nothing (the identity below ε).
+        #[test]
+        fn the_turn_is_nalgebras_scaled_axis(
+            v in prop::array::uniform3(-1.0f64..1.0),
+            scale in prop::sample::select(vec![1.0, 1e-3, 1e-8, 1e-16, 1e-17, 0.0]),
+        ) {
+            let v = Vector3::from(v) * scale;
+            let ours = turn_by(&v);
+            let theirs = UnitQuaternion::from_scaled_axis(v);
+            prop_assert_eq!(
+                ours.coords.map(f64::to_bits),
+                theirs.coords.map(f64::to_bits)
+            );
+        }
+    }
+
+    /// At the identity's threshold (|v/2|² = ε² exactly, and the next number up) and at
+    /// non-finite rates, the written-out turn is nalgebra's too.
+    #[test]
+    fn the_turn_is_nalgebras_at_the_threshold() {
+        let e = 2.0 * f64::EPSILON;
+        for v in [
+            Vector3::new(e, 0.0, 0.0),
+            Vector3::new(f64::from_bits(e.to_bits() + 1), 0.0, 0.0),
+            Vector3::new(f64::from_bits(e.to_bits() - 1), 0.0, 0.0),
+            Vector3::new(f64::NAN, 0.0, 0.0),
+            Vector3::new(0.0, f64::INFINITY, 0.0),
+        ] {
+            let ours = turn_by(&v).coords.map(f64::to_bits);
+            let theirs = UnitQuaternion::from_scaled_axis(v).coords.map(f64::to_bits);
+            assert_eq!(ours, theirs, "{v:?}");
+        }
+    }
 
     /// The AVX2 build of the step (legs four and two at a time) and the baseline build (two at
     /// a time) give the same bits over a walk with both friction models.
