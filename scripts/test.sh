@@ -11,6 +11,8 @@ fi
 
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --locked -- -D warnings
+# The API documentation builds without warnings (broken or private intra-doc links).
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
 cargo test --workspace --locked
 # The soak: an hour of simulated walking round a loop of tape (about 30 s).
 cargo test --locked --test cli -- --ignored soak_

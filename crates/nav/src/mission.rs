@@ -671,9 +671,9 @@ impl Localization {
 /// The body's heading at which the line in view lies along a tape at `node`: the chord
 /// from P1 to P2 (body frame) is placed in the world by the dead-reckoned pose (`position`,
 /// `estimate`), and its
-/// middle projected onto each of the node's tapes; a tape within [`LINE_MATCH_M`] of it
+/// middle projected onto each of the node's tapes; a tape within `LINE_MATCH_M` of it
 /// gives its direction there, one way or the other, less the chord's angle. Of those, the
-/// one nearest the dead-reckoned heading, if within [`LINE_HEADING_MATCH_RAD`] of it.
+/// one nearest the dead-reckoned heading, if within `LINE_HEADING_MATCH_RAD` of it.
 /// (Arriving by following a line, the body has walked past the node onto the next edge's
 /// line, whose direction is not the arriving tape's; stopped on a line at a dead end, the
 /// heading has only been dead-reckoned since the last node.)
@@ -1151,8 +1151,8 @@ impl Mission {
 
     /// Where the far point of the line should be looked for (rad, body frame, positive left):
     /// leaving a crossroad along an edge with a neighbouring branch within
-    /// [`AIM_NEIGHBOUR_RAD`] of it, away from that neighbour by half their angle (at most
-    /// [`AIM_MAX_RAD`]) for the first [`AIM_DISTANCE_M`]; otherwise straight ahead. The two
+    /// `AIM_NEIGHBOUR_RAD` of it, away from that neighbour by half their angle (at most
+    /// `AIM_MAX_RAD`) for the first `AIM_DISTANCE_M`; otherwise straight ahead. The two
     /// branches leave the junction side by side, and a heading a little off would take the
     /// tracker onto the neighbour; which side of it its own branch lies on does not depend on
     /// the heading.

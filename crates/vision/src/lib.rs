@@ -3,7 +3,7 @@
 //! - [`canny`]: the seed's Canny edge detector (channel, optional 2× downsampling, 5×5 integer
 //!   Gaussian, Sobel, |Gx| + |Gy|, direction by lookup, non-maximum suppression with the double
 //!   threshold, hysteresis).
-//! - [`reference`]: the seed's five steps from the edge map to the line's goal points.
+//! - [`reference`](mod@reference): the seed's five steps from the edge map to the line's goal points.
 //! - [`Detector`]: both, with reusable buffers (no allocation per frame once warm), every
 //!   stage's output inspectable.
 //! - [`calib`]: DLT and floor-homography calibration, back-projection onto the floor, also under
