@@ -682,4 +682,37 @@ mod tests {
             );
         }
     }
+
+    /// The proptest's bounds, swept in a fixed sequence: the side-by-side check passes a fair
+    /// share of the cases (so the proptest compares something) and refuses others, and every
+    /// case it passes the one-by-one check passes too.
+    #[test]
+    fn the_side_by_side_check_passes_often_under_binding_bounds() {
+        let robot = Robot::seed();
+        let (mut plain, n) = (0, 600);
+        for k in 0..n {
+            let u = |a: f64| (k as f64 * a).fract();
+            let c = Constraints {
+                domain_x: 0.15 * u(0.618_034),
+                reach_min: 0.12 * u(0.414_214),
+                reach_max: 0.1 + 0.1 * u(0.732_051),
+                ..Constraints::default()
+            };
+            let g = LegGeometry::new(&robot, 0.12 + 0.05 * u(0.236_068), c);
+            let cmd = GaitCommand {
+                step_length: 0.08 * u(0.302_776),
+                direction: 8.0 * (u(0.645_751) - 0.5),
+                rotation: 0.8 * (u(0.162_278) - 0.5),
+            };
+            let ext = extremes(g.normal(), &cmd);
+            if g.plainly_feasible(&ext) {
+                plain += 1;
+                assert_eq!(g.violation_in_order(&ext), None, "{c:?} {cmd:?}");
+            }
+        }
+        assert!(
+            plain * 10 >= n && plain < n,
+            "{plain} of {n} passed side by side"
+        );
+    }
 }

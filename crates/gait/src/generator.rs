@@ -666,19 +666,24 @@ impl Generator {
             // SAFETY: the CPU has AVX2, checked just above.
             return unsafe { self.step_avx2(cmd, dt) };
         }
-        self.step_with::<false>(cmd, dt)
+        // SAFETY: `AVX2` is false: no condition.
+        unsafe { self.step_with::<false>(cmd, dt) }
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn step_avx2(&mut self, cmd: &GaitCommand, dt: f64) -> Result<&GaitOutput, GaitError> {
-        self.step_with::<true>(cmd, dt)
+        // SAFETY: this build runs only where the CPU has AVX2 (its `target_feature`).
+        unsafe { self.step_with::<true>(cmd, dt) }
     }
 
-    /// The tick; `AVX2` only from [`Generator::step_avx2`], built for AVX2 and called only
-    /// where the CPU has it (the six-leg inverse kinematics then in AVX registers).
+    /// The tick; with `AVX2` the six-leg inverse kinematics runs in AVX registers (fast only
+    /// from [`Generator::step_avx2`], built for AVX2).
+    ///
+    /// # Safety
+    /// With `AVX2` set, the CPU has AVX2; with it clear, none.
     #[inline(always)]
-    fn step_with<const AVX2: bool>(
+    unsafe fn step_with<const AVX2: bool>(
         &mut self,
         cmd: &GaitCommand,
         dt: f64,
@@ -847,8 +852,7 @@ impl Generator {
             std::array::from_fn(|leg| to_body * (o.feet[leg] + steps[leg] - body.translation));
         #[cfg(target_arch = "x86_64")]
         let first = if AVX2 {
-            // SAFETY: `AVX2` is set by `step_avx2` alone, built for AVX2 and run only where
-            // the CPU has it.
+            // SAFETY: with `AVX2` the CPU has AVX2 (this function's condition).
             unsafe { robot.ik_body_first_avx2(&tries) }
         } else {
             robot.ik_body_first(&tries)
@@ -960,7 +964,8 @@ mod tests {
                     rotation: 0.08 * (0.07 * t).sin(),
                 }
             };
-            let oa = format!("{:?}", a.step_with::<false>(&cmd, 0.02).unwrap());
+            // SAFETY: `AVX2` is false: no condition.
+            let oa = format!("{:?}", unsafe { a.step_with::<false>(&cmd, 0.02) }.unwrap());
             // SAFETY: the CPU has AVX2, checked above.
             let ob = format!("{:?}", unsafe { b.step_avx2(&cmd, 0.02) }.unwrap());
             assert_eq!(oa, ob, "tick {k}");

@@ -65,6 +65,9 @@ impl<const W: usize> Lanes<W> {
     }
 
     /// Lanes `start .. start + C`.
+    ///
+    /// # Panics
+    /// If `start + C` exceeds the width (a programming error: the chunks are fixed).
     #[inline(always)]
     pub fn chunk<const C: usize>(&self, start: usize) -> Lanes<C> {
         let mut r = [0.0; C];
@@ -73,6 +76,9 @@ impl<const W: usize> Lanes<W> {
     }
 
     /// Overwrite lanes `start .. start + C`.
+    ///
+    /// # Panics
+    /// As [`Lanes::chunk`].
     #[inline(always)]
     pub fn set_chunk<const C: usize>(&mut self, start: usize, v: &Lanes<C>) {
         self.0[start..start + C].copy_from_slice(&v.0);

@@ -141,7 +141,8 @@ impl Simd for f64x2 {
 }
 
 /// AVX lanes for code built for AVX2: four legs in a 256-bit register, two in a 128-bit one,
-/// each operation one instruction (selections by `vblendvpd`, which reads a lane's sign bit).
+/// each operation one instruction or two with a constant (selections by `vblendvpd`, which
+/// reads a lane's sign bit).
 #[cfg(target_arch = "x86_64")]
 mod avx {
     use std::arch::x86_64::*;
@@ -150,9 +151,9 @@ mod avx {
     use super::Simd;
 
     /// Four lanes. Every operation is safe only where the CPU has AVX2: the types are private
-    /// to this module, made only by [`SixLegs::solve_avx2`] and [`SixLegs::solve_one_avx2`]
+    /// to this module, made only by `SixLegs::solve_avx2` and `SixLegs::solve_one_avx2`
     /// (`unsafe`, with that condition) and by a test after checking the CPU. (They are fast in
-    /// a caller built for AVX2, where each operation inlines to one instruction.)
+    /// a caller built for AVX2, where each operation inlines to an instruction or two.)
     #[derive(Clone, Copy)]
     pub(super) struct F4(__m256d);
     /// Two lanes, under the same condition.
@@ -584,8 +585,8 @@ impl SixLegs {
     ///
     /// # Safety
     /// The CPU has AVX2 (`is_x86_feature_detected!("avx2")`). In a caller built for it
-    /// (`#[target_feature(enable = "avx2")]`) each lane operation inlines to one instruction;
-    /// elsewhere they stay calls (correct, but slow).
+    /// (`#[target_feature(enable = "avx2")]`) each lane operation inlines to an instruction or
+    /// two; elsewhere they stay calls (correct, but slow).
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
     pub unsafe fn solve_avx2(&self, targets: &[Vector3<f64>; 6]) -> [Option<LegAngles>; 6] {

@@ -369,7 +369,9 @@ proptest! {
         for (i, l) in LegId::ALL.iter().enumerate() {
             let leg = r.leg(*l);
             // Where the lanes answer, a leg alone answers the same, to the bit, and so does its
-            // lane alone (and `ik_body_each`, which runs an AVX2 build where the CPU has one).
+            // lane alone and `ik_body_each` (an AVX2 build where the CPU has one; where its lanes
+            // refuse a leg it searches, so the two builds' lanes are compared bit for bit, refusals
+            // included, in the `six` module's tests).
             let bits = |q: Option<[f64; 3]>| q.map(|q| q.map(f64::to_bits));
             prop_assert_eq!(bits(first[i]), bits(r.ik_body_first_one(*l, &feet[i])), "{}", l);
             if let Some(q) = first[i] {
