@@ -81,6 +81,11 @@ impl Controller {
         self.mission.replans()
     }
 
+    /// The leg odometry's measured scale (map distance over the gait's).
+    pub fn odometry_scale(&self) -> f64 {
+        self.mission.odometry().scale()
+    }
+
     /// A new detection: its goal points in input-image px, the crossroad flag and where the
     /// line ends in view, if it does (input-image px).
     pub fn see(

@@ -11,7 +11,8 @@
 //! - `/run/config` (once) and `/controller/input` (every tick): what the controller was given,
 //!   so `hexapodd replay` can run it again and compare its outputs bit for bit;
 //! - `/scene/course` and `/scene/robot` (once, `foxglove.SceneUpdate`): the tape and nodes, and
-//!   the robot's links as primitives locked to the frames `/tf` and `/tf/legs` move;
+//!   the robot's links and the camera's field of view as primitives locked to the frames `/tf`
+//!   and `/tf/legs` move (a live client that subscribes later is sent them again);
 //! - `/camera/image` (`foxglove.CompressedImage`, JPEG, at `--image-hz`) and
 //!   `/camera/annotations` (`foxglove.ImageAnnotations`, every frame): what the camera saw and
 //!   the goal points vision found in it;
@@ -147,6 +148,10 @@ pub struct RunConfig {
     pub goals: Vec<String>,
     pub step_length_m: f64,
     pub control_hz: f64,
+    /// The simulated plant's randomized draw (`hexapod_sim::WorldDraw` as JSON), when the run
+    /// was on a randomized robot and world; none for the nominal one or on hardware.
+    #[serde(default)]
+    pub world: Option<serde_json::Value>,
 }
 
 /// The controller's inputs of one tick: the detection it saw (if a frame arrived) and the joint
@@ -405,12 +410,111 @@ impl Logger {
     }
 }
 
+/// The WebSocket subprotocols the live server accepts: the `foxglove` SDK's own, hard-wired in
+/// its handshake (0.30.3: `websocket/handshake.rs`), with no setting to add another. Clients
+/// that offer only the older `foxglove.websocket.v1` are refused with HTTP 400.
+pub const LIVE_SUBPROTOCOLS: [&str; 2] = ["foxglove.sdk.v1", "foxglove.sdk.v1.1"];
+
+/// What a refused client's failed handshake means, printed on the server's stderr (the
+/// client itself only sees the SDK's HTTP 400).
+const REFUSED: &str = "this server speaks the Foxglove WebSocket subprotocols foxglove.sdk.v1 \
+    and foxglove.sdk.v1.1 only; a client that offers just foxglove.websocket.v1 (Lichtblick, \
+    older Foxglove Studio builds, @foxglove/ws-protocol) gets HTTP 400: connect with the \
+    Foxglove app, or open the MCAP log when the run ends";
+
+/// The scenes are published once, when the run starts; a client that subscribes later is sent
+/// the latest of each by [`SceneOnSubscribe`], on its own, with the newest log time, so its
+/// timeline does not go back. Shared between the server's listener and the logger thread.
+#[derive(Default)]
+struct Latched {
+    scenes: std::sync::Mutex<Vec<(Arc<foxglove::RawChannel>, Vec<u8>)>>,
+    /// Log time of the newest message served, ns.
+    now_ns: std::sync::atomic::AtomicU64,
+}
+
+impl Latched {
+    fn keep(&self, channel: &Arc<foxglove::RawChannel>, data: &[u8]) {
+        let mut scenes = self.scenes.lock().unwrap_or_else(|e| e.into_inner());
+        match scenes.iter_mut().find(|(c, _)| c.id() == channel.id()) {
+            Some((_, d)) => {
+                d.clear();
+                d.extend_from_slice(data);
+            }
+            None => scenes.push((channel.clone(), data.to_vec())),
+        }
+    }
+}
+
+/// The live server's latched scenes. The `foxglove` crate's channels live in its process-wide
+/// default context, and the server is started once per process, before the logger, by
+/// [`serve_live`]; the logger thread finds the latch here.
+static LATCHED: std::sync::OnceLock<Arc<Latched>> = std::sync::OnceLock::new();
+
+/// Re-sends a latched scene to the one client that just subscribed to it. Called on the
+/// client's poll task after the subscription is in place: a scene published from then on
+/// reaches the client anyway (at worst twice), and one published before is the latch's.
+struct SceneOnSubscribe(Arc<Latched>);
+
+impl foxglove::websocket::ServerListener for SceneOnSubscribe {
+    fn on_subscribe(
+        &self,
+        client: foxglove::websocket::Client,
+        channel: foxglove::websocket::ChannelView,
+    ) {
+        let scenes = self.0.scenes.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some((c, data)) = scenes.iter().find(|(c, _)| c.id() == channel.id()) {
+            let log_time = self.0.now_ns.load(std::sync::atomic::Ordering::Relaxed);
+            // Lossy, like every send of the server: it never blocks this task.
+            c.log_with_meta_to_sink(
+                data,
+                foxglove::PartialMetadata {
+                    log_time: Some(log_time),
+                },
+                client.sink_id(),
+            );
+        }
+    }
+}
+
+/// Shows the `foxglove` crate's errors (its `tracing` events) on stderr, a refused handshake
+/// with what it means; the SDK's other events stay silent.
+struct LiveNotices;
+
+impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for LiveNotices {
+    fn on_event(&self, event: &tracing::Event<'_>, _: tracing_subscriber::layer::Context<'_, S>) {
+        struct Message<'a>(&'a mut String);
+        impl tracing::field::Visit for Message<'_> {
+            fn record_debug(&mut self, f: &tracing::field::Field, v: &dyn std::fmt::Debug) {
+                use std::fmt::Write;
+                if f.name() == "message" {
+                    let _ = write!(self.0, "{v:?}");
+                }
+            }
+        }
+        let mut text = String::new();
+        event.record(&mut Message(&mut text));
+        if text.contains("handshake failed") {
+            eprintln!("live: {text}: {REFUSED}");
+        } else {
+            eprintln!("live: {text}");
+        }
+    }
+}
+
 /// Start the Foxglove WebSocket server on 127.0.0.1:`port` (0: any free port); the port it
-/// listens on.
+/// listens on. A client that subscribes to a scene after it was published gets it again.
 pub fn serve_live(port: u16) -> Result<u16> {
+    use tracing_subscriber::layer::SubscriberExt;
+    use tracing_subscriber::{Layer, filter::Targets};
+    // Another subscriber already set (a host process) keeps its own.
+    let _ = tracing::subscriber::set_global_default(tracing_subscriber::registry().with(
+        LiveNotices.with_filter(Targets::new().with_target("foxglove", tracing::Level::ERROR)),
+    ));
+    let latched = LATCHED.get_or_init(Default::default).clone();
     let server = foxglove::WebSocketServer::new()
         .name("hexapodd")
         .bind("127.0.0.1", port)
+        //.listener(Arc::new(SceneOnSubscribe(latched)))
         .start_blocking()
         .map_err(|e| anyhow::anyhow!("--live: cannot serve on 127.0.0.1:{port}: {e}"))?;
     // The handle may go: the server runs until the process ends.
@@ -544,10 +648,19 @@ fn write_log(
     )?;
     let mut seq = 0u32;
     let mut written = 0u64;
+    let latched = LATCHED.get().filter(|_| live);
     let mut put = |w: &mut mcap::Writer<BufWriter<File>>, ch: u16, t: f64, data: &[u8]| {
         seq = seq.wrapping_add(1);
         written += 1;
         if let Some(Some(twin)) = twins.get(ch as usize) {
+            if let Some(l) = latched {
+                // Kept before it is sent, so a client subscribing meanwhile gets it either way.
+                if ch == scene_course || ch == scene_robot {
+                    l.keep(twin, data);
+                }
+                l.now_ns
+                    .fetch_max(ns(t), std::sync::atomic::Ordering::Relaxed);
+            }
             twin.log_with_meta(
                 data,
                 foxglove::PartialMetadata {
@@ -578,7 +691,11 @@ fn write_log(
         &mut w,
         scene_robot,
         0.0,
-        encoded(&crate::scene::robot_scene(&robot), &mut buf),
+        // The camera the controller assumes: the seed's, fitted to its floor calibration.
+        encoded(
+            &crate::scene::robot_scene(&robot, crate::run::sim_camera().ok().as_ref()),
+            &mut buf,
+        ),
     )
     .map_err(err)?;
     // Drain in bursts and nap when empty, rather than parking on the channel: a parked

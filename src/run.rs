@@ -15,8 +15,8 @@ use hexapod_kinematics::{BodyPose, ImageFrame, Robot, RobotIo};
 use hexapod_nav::mission::Goal;
 use hexapod_nav::{Course, EdgeKind, MissionStatus};
 use hexapod_sim::{
-    AnyModel, ModelKind, RapierModel, RapierParams, RenderOptions, Renderer, SimParams,
-    SimulatedRobot, ThesisModel, seed_camera,
+    AnyModel, GoalVerdict, Judge, ModelKind, RapierModel, RapierParams, RenderOptions, Renderer,
+    SimParams, SimulatedRobot, ThesisModel, WorldDraw, seed_camera,
 };
 use hexapod_vision::{Detector, DetectorConfig};
 use serde::Serialize;
@@ -56,6 +56,9 @@ pub struct SimOptions {
     pub live: bool,
     /// Camera frames logged per second of simulated time (0: none).
     pub image_hz: f64,
+    /// The simulated plant, when it is a randomized draw (None: the nominal robot and world
+    /// with `friction`). The controller keeps the nominal robot, camera and course.
+    pub world: Option<WorldDraw>,
 }
 
 /// The simulated camera: the physical pinhole fitted to the seed's calibration, at 176 × 143.
@@ -67,10 +70,20 @@ pub fn sim_camera() -> Result<hexapod_sim::PinholeCamera> {
 /// The summary printed at the end and written with `--summary`.
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
+    /// Every goal truly reached (judged by the simulator's ground truth).
     pub finished: bool,
     pub outcome: String,
+    /// Goals the mission counted as reached.
+    pub goals_claimed: usize,
+    /// Goals truly reached: claims within the capture radius of the goal by the true pose.
     pub goals_reached: usize,
+    /// Claims the ground truth refutes.
+    pub false_arrivals: usize,
     pub goals_total: usize,
+    /// Per goal: the claim and the true arrival.
+    pub goals: Vec<GoalVerdict>,
+    /// How the mission ended, in one word: `finished`, `stopped`, `lost`, `time_limit`.
+    pub mission_end: String,
     pub distance_m: f64,
     pub sim_time_s: f64,
     pub wall_time_s: f64,
@@ -92,6 +105,8 @@ pub struct Summary {
     pub frames_with_line: u64,
     pub crossroads_seen: u32,
     pub replans: u32,
+    /// The leg odometry's scale the mission measured (map distance over the gait's).
+    pub odometry_scale: f64,
     pub log_path: Option<String>,
     /// The body centre's distance from the nearest tape at the end, m.
     pub tape_distance_end_m: f64,
@@ -115,9 +130,11 @@ impl std::fmt::Display for Summary {
         writeln!(f, "{}", self.outcome)?;
         writeln!(
             f,
-            "goals reached {}/{}, distance {:.2} m in {:.1} s simulated ({:.1} s wall, {:.0}× real time)",
+            "goals truly reached {}/{} (claimed {}, false arrivals {}), distance {:.2} m in {:.1} s simulated ({:.1} s wall, {:.0}× real time)",
             self.goals_reached,
             self.goals_total,
+            self.goals_claimed,
+            self.false_arrivals,
             self.distance_m,
             self.sim_time_s,
             self.wall_time_s,
@@ -169,11 +186,26 @@ pub fn build_model(
     pose: BodyPose,
     q0: hexapod_kinematics::JointAngles,
 ) -> Result<AnyModel> {
+    let world = WorldDraw::nominal(friction);
+    build_plant(robot, kind, dt_s, &world, terrain, pose, q0)
+}
+
+/// [`build_model`] for a plant drawn by `world` (its servos and feet; its masses are in
+/// `robot`).
+pub fn build_plant(
+    robot: &Robot,
+    kind: ModelKind,
+    dt_s: Option<f64>,
+    world: &WorldDraw,
+    terrain: &[hexapod_nav::course::TerrainConfig],
+    pose: BodyPose,
+    q0: hexapod_kinematics::JointAngles,
+) -> Result<AnyModel> {
     Ok(match kind {
         ModelKind::Thesis => {
             let mut params = SimParams::default();
             params.dt_s = dt_s.unwrap_or(params.dt_s);
-            params.contact.friction = friction;
+            world.apply_thesis(&mut params);
             AnyModel::Thesis(Box::new(
                 ThesisModel::new(robot.clone(), params, pose, q0).context("the simulator")?,
             ))
@@ -181,6 +213,7 @@ pub fn build_model(
         ModelKind::Rapier => {
             let mut params = RapierParams::default();
             params.dt_s = dt_s.unwrap_or(params.dt_s);
+            world.apply_rapier(&mut params);
             let mut pose = pose;
             pose.position.z += params.foot_radius_m;
             AnyModel::Rapier(Box::new(
@@ -209,9 +242,13 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         .with_context(|| format!("start node {} is not in the course", o.start))?;
     let start_xy = course.nodes[start_node].position;
     let height = controller.height();
+    let world = o.world.unwrap_or_else(|| WorldDraw::nominal(o.friction));
+    // The start pose as placed by hand: off the tape sideways and in heading by the draw's.
+    let heading = controller.heading();
+    let side = Vector3::new(-heading.sin(), heading.cos(), 0.0) * world.start_lateral_m;
     let pose = BodyPose::new(
-        Vector3::new(start_xy.x, start_xy.y, height),
-        controller.heading(),
+        Vector3::new(start_xy.x, start_xy.y, height) + side,
+        heading + world.start_yaw_rad,
         0.0,
         0.0,
     );
@@ -219,17 +256,26 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         .robot
         .standing_angles()
         .context("the robot cannot stand on its normal foot positions")?;
-    let model = build_model(
-        &o.robot,
-        o.model,
-        o.dt_s,
-        o.friction,
-        &o.course.terrain,
-        pose,
-        q0,
-    )?;
-    let renderer = Renderer::new(cam, RenderOptions::realistic());
-    let mut robot = SimulatedRobot::new(model, o.course.clone(), renderer);
+    // The plant: the nominal robot, or its randomized masses.
+    let plant = match &o.world {
+        Some(w) => {
+            let nominal = hexapod_kinematics::RobotConfig::parse(&o.config.robot_toml, "robot")
+                .context("the robot description recorded for the run")?;
+            Robot::from_config(&w.robot(&nominal), "the randomized robot")
+                .context("the randomized robot")?
+        }
+        None => o.robot.clone(),
+    };
+    let model = build_plant(&plant, o.model, o.dt_s, &world, &o.course.terrain, pose, q0)?;
+    // The world as it is: the camera as truly mounted, the lighting, the tape's true width.
+    let true_cam = world.camera(&cam);
+    let mut true_course = o.course.clone();
+    if let Some(w) = world.tape_width_m {
+        true_course.tape_width = w;
+    }
+    let renderer = Renderer::new(true_cam, world.render(&RenderOptions::realistic()));
+    let mut judge = Judge::new(&course, &o.goals);
+    let mut robot = SimulatedRobot::new(model, true_course, renderer);
     let period = 1.0 / o.control_hz;
     robot.control_period_s = period;
     let mut detector = Detector::new(DetectorConfig::default())?;
@@ -254,9 +300,8 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
     let mut distance = 0.0;
     let mut last_xy = start_xy;
     let mut crossroads = 0u32;
-    let mut goals_reached = 0usize;
     let mut outcome = String::from("time limit reached");
-    let mut finished = false;
+    let mut mission_end = "time_limit";
     let mut last_print = -10.0;
     let mut last_mission = None;
     let (mut rss_60, mut tape_end) = (None, f64::NAN);
@@ -311,9 +356,6 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         if out.crossroad.is_some() {
             crossroads += 1;
         }
-        if let MissionStatus::Running { goal, .. } = &out.status {
-            goals_reached = goals_reached.max(*goal);
-        }
         if let Some(l) = &mut logger {
             let c = |c: &hexapod_kinematics::GaitCommand| mcap_log::Command {
                 step_length_m: c.step_length,
@@ -341,6 +383,12 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
             }));
         }
         let xy = s.position.xy();
+        let claimed = match &out.status {
+            MissionStatus::Running { goal, .. } => *goal,
+            MissionStatus::Finished => goals_total,
+            MissionStatus::Stopped(_) => judge.verdict().goals_claimed,
+        };
+        judge.observe(s.time_s, xy, claimed);
         // Path length sampled every half second: the gait's sway is not distance walked.
         if (s.time_s / 0.5).floor() != ((s.time_s - period) / 0.5).floor() {
             distance += (xy - last_xy).norm();
@@ -428,12 +476,11 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         }
         match &out.status {
             MissionStatus::Finished => {
-                goals_reached = goals_total;
-                outcome = format!("mission finished: all {goals_total} goals reached");
-                finished = true;
+                mission_end = "finished";
                 break;
             }
             MissionStatus::Stopped(reason) => {
+                mission_end = if reason.is_lost() { "lost" } else { "stopped" };
                 outcome = format!("mission stopped: {reason}");
                 break;
             }
@@ -450,11 +497,32 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         None => (0, 0, None),
     };
     let wall_time = wall.elapsed().as_secs_f64();
+    let verdict = judge.verdict();
+    let finished = verdict.all_reached();
+    if mission_end == "finished" {
+        outcome = if finished {
+            format!(
+                "mission finished: all {goals_total} goals reached (judged by the ground truth)"
+            )
+        } else {
+            format!(
+                "mission claimed all {goals_total} goals, but only {} are truly reached: {}",
+                verdict.goals_reached,
+                describe_false(&verdict)
+            )
+        };
+    } else if verdict.false_arrivals > 0 {
+        outcome = format!("{outcome}; false arrivals: {}", describe_false(&verdict));
+    }
     Ok(Summary {
         finished,
         outcome,
-        goals_reached,
+        goals_claimed: verdict.goals_claimed,
+        goals_reached: verdict.goals_reached,
+        false_arrivals: verdict.false_arrivals,
         goals_total,
+        goals: verdict.goals,
+        mission_end: mission_end.to_owned(),
         distance_m: distance,
         sim_time_s: sim_time,
         wall_time_s: wall_time,
@@ -477,12 +545,31 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         frames_with_line,
         crossroads_seen: crossroads,
         replans: controller.replans(),
+        odometry_scale: controller.odometry_scale(),
         log_path,
         tape_distance_end_m: tape_end,
         rss_kb_at_60s: rss_60.flatten(),
         rss_kb_end: rss_kb(),
         rt,
     })
+}
+
+/// The false arrivals of a verdict, for the outcome line: goal, and how far off it was.
+fn describe_false(v: &hexapod_sim::Verdict) -> String {
+    v.goals
+        .iter()
+        .filter(|g| g.claimed_s.is_some() && !g.reached)
+        .map(|g| {
+            format!(
+                "goal {} claimed {:.2} m from it (capture radius {:.2} m, truly on edge {})",
+                g.goal,
+                g.claimed_distance_m.unwrap_or(f64::NAN),
+                g.capture_radius_m,
+                g.claimed_true_edge.as_deref().unwrap_or("?")
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("; ")
 }
 
 fn percentile(v: &mut [f64], q: f64) -> Option<f64> {

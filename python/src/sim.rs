@@ -205,11 +205,13 @@ fn mission(
             goals: goal_names,
             step_length_m: step_length,
             control_hz,
+            world: None,
         },
         realtime: false,
         rt: false,
         live: false,
         image_hz,
+        world: None,
     };
     let summary = py.detach(|| run::simulate(options)).map_err(err)?;
     serde_json::to_string(&summary).map_err(err)

@@ -776,6 +776,17 @@ pub enum MissionFailure {
     NoProgress,
     #[error("invalid configuration: {0}")]
     Config(String),
+    /// The evidence contradicts every place on the map the robot could be: it stops rather
+    /// than claim anything.
+    #[error("lost: {0}")]
+    Lost(String),
+}
+
+impl MissionFailure {
+    /// The robot stopped because it could not tell where it is.
+    pub fn is_lost(&self) -> bool {
+        matches!(self, MissionFailure::Lost(_))
+    }
 }
 
 /// Where the mission is.
@@ -823,6 +834,74 @@ pub struct Mission {
     seeing_last_crossroad: bool,
     relocalizations: u32,
     stopped: Option<MissionStatus>,
+    odometry: OdometryScale,
+}
+
+/// The leg odometry's measured error: the ratio of the map's distance to the gait's dead
+/// reckoning, learnt on the way. The gait's stride is what the feet were asked to do; the body
+/// truly moves more (feet that slip back less than planned, servos that overshoot) or less
+/// (feet that creep), by a few per cent that differ from robot to robot and floor to floor.
+/// Every edge followed from a node fix to the sighting of its far crossroad is a measurement:
+/// the map says how far the body is from one to the other (the tape's length less the
+/// camera's look-ahead), the gait how far it walked. The scale is their ratio over all such
+/// edges, weighted by length, with a prior of [`ODOMETRY_PRIOR_M`] of walking at 1.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OdometryScale {
+    map_m: f64,
+    walked_m: f64,
+    /// The gait's forward distance while following the line since the last node fix, m (raw).
+    since_node_m: f64,
+}
+
+/// The prior's weight, m of walking at scale 1.
+pub const ODOMETRY_PRIOR_M: f64 = 2.0;
+/// The scale's bounds: outside them the measurement is wrong, not the odometry.
+pub const ODOMETRY_SCALE_RANGE: [f64; 2] = [0.8, 1.25];
+/// Edges shorter than this are no measurement, m (the sighting's spread is a few centimetres).
+const ODOMETRY_MIN_EDGE_M: f64 = 1.0;
+
+impl Default for OdometryScale {
+    fn default() -> Self {
+        OdometryScale {
+            map_m: ODOMETRY_PRIOR_M,
+            walked_m: ODOMETRY_PRIOR_M,
+            since_node_m: 0.0,
+        }
+    }
+}
+
+impl OdometryScale {
+    /// The scale applied to the gait's displacement.
+    pub fn scale(&self) -> f64 {
+        (self.map_m / self.walked_m).clamp(ODOMETRY_SCALE_RANGE[0], ODOMETRY_SCALE_RANGE[1])
+    }
+
+    /// The distance of map over which the scale was measured, m (without the prior).
+    pub fn measured_m(&self) -> f64 {
+        self.map_m - ODOMETRY_PRIOR_M
+    }
+
+    fn walk(&mut self, forward_m: f64, following: bool) {
+        if following {
+            self.since_node_m += forward_m;
+        }
+    }
+
+    fn node_fix(&mut self) {
+        self.since_node_m = 0.0;
+    }
+
+    /// The far crossroad of an edge seen `map_m` (by the map) from the last fix.
+    fn measure(&mut self, map_m: f64) {
+        let walked = self.since_node_m;
+        if map_m >= ODOMETRY_MIN_EDGE_M && walked > 0.0 {
+            let r = map_m / walked;
+            if (ODOMETRY_SCALE_RANGE[0]..=ODOMETRY_SCALE_RANGE[1]).contains(&r) {
+                self.map_m += map_m;
+                self.walked_m += walked;
+            }
+        }
+    }
 }
 
 impl Mission {
@@ -883,7 +962,13 @@ impl Mission {
             seeing_last_crossroad: false,
             relocalizations: 0,
             stopped: None,
+            odometry: OdometryScale::default(),
         })
+    }
+
+    /// The leg odometry's scale as measured so far.
+    pub fn odometry(&self) -> &OdometryScale {
+        &self.odometry
     }
 
     pub fn course(&self) -> &Course {
@@ -937,6 +1022,15 @@ impl Mission {
                 crossroad: None,
             };
         }
+        // The gait's displacement, corrected by the odometry's measured scale: every layer
+        // (dead reckoning, distances along edges) sees the corrected one.
+        self.odometry
+            .walk(p.moved.x, self.motion.is_following() && p.line.is_some());
+        let corrected = Perception {
+            moved: p.moved * self.odometry.scale(),
+            ..*p
+        };
+        let p = &corrected;
         self.localization.dead_reckon(p);
         match self.traversal {
             Some(t) if self.motion.is_following() && p.line.is_some() && !self.approaching => {
@@ -973,6 +1067,12 @@ impl Mission {
                     && self.motion.command().action == MotionAction::FollowLine,
             expected.map(|t| t.to),
         );
+        if let (Some(s), Some(t)) = (sighting, expected)
+            && s.expected
+            && let Some(tape) = self.course.edges.get(t.edge).and_then(|e| e.tape.as_ref())
+        {
+            self.odometry.measure(tape.length() - self.cfg.look_ahead_m);
+        }
         let mut relocalized = false;
         if let Some(s) = sighting
             && !s.expected
@@ -1003,6 +1103,7 @@ impl Mission {
                     MotionStatus::Done => {
                         self.approaching = false;
                         self.localization.arrive(self.localization.node(), None);
+                        self.odometry.node_fix();
                         relocalized = true;
                     }
                     MotionStatus::Failed(failure) => {
@@ -1105,6 +1206,7 @@ impl Mission {
                     if let Some(t) = traversal {
                         let heading = self.arrival_heading(t, p.line);
                         self.localization.arrive(t.to, heading);
+                        self.odometry.node_fix();
                     }
                     self.transfer.arrived();
                     edge_done = true;

@@ -6,7 +6,9 @@
 //!   scenarios ([`scenarios`]);
 //! - the simulated camera: a physical pinhole fitted to the seed's floor calibration
 //!   ([`camera`]) and a renderer of the course as it sees it ([`render`]);
-//! - [`SimulatedRobot`], the simulator behind the controller's [`RobotIo`] interface.
+//! - [`SimulatedRobot`], the simulator behind the controller's [`RobotIo`] interface;
+//! - the ground truth's [`judge`] of a mission's claims, and the randomized plant of
+//!   [`world`] (friction, masses, servos, camera mounting, lighting, tape).
 //!
 //! The course itself (floor, nodes, edges, tape) is described by `hexapod_nav::course`. The
 //! rapier3d rigid-body model will join behind the same interface.
@@ -28,6 +30,7 @@
 pub mod camera;
 pub mod contact;
 pub mod gait_optimization;
+pub mod judge;
 mod lanes;
 mod legs;
 pub mod model;
@@ -39,12 +42,15 @@ pub mod scenarios;
 pub mod servo;
 pub mod terrain;
 pub mod thesis;
+pub mod world;
 
 pub use camera::{PinholeCamera, seed_camera};
 pub use contact::{ContactParams, ContactPhase, FootContact, FrictionModel};
+pub use judge::{GoalVerdict, Judge, Verdict};
 pub use model::{AnyModel, Dynamics, ModelKind};
 pub use rapier::{JointKind, RapierModel, RapierParams};
 pub use render::{RenderOptions, Renderer};
 pub use robot::SimulatedRobot;
 pub use servo::{ServoParams, ServoState, ServoStep};
 pub use thesis::{SimError, SimParams, SimState, ThesisModel};
+pub use world::{WorldDraw, WorldRanges};
