@@ -514,7 +514,7 @@ pub fn serve_live(port: u16) -> Result<u16> {
     let server = foxglove::WebSocketServer::new()
         .name("hexapodd")
         .bind("127.0.0.1", port)
-        //.listener(Arc::new(SceneOnSubscribe(latched)))
+        .listener(Arc::new(SceneOnSubscribe(latched)))
         .start_blocking()
         .map_err(|e| anyhow::anyhow!("--live: cannot serve on 127.0.0.1:{port}: {e}"))?;
     // The handle may go: the server runs until the process ends.

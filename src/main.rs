@@ -528,7 +528,11 @@ fn start_live(cli: &Cli) -> Result<bool> {
         anyhow::bail!("--live serves the log's topics: it needs a log (drop --log none)");
     }
     let port = log::serve_live(cli.live_port)?;
-    eprintln!("live: ws://127.0.0.1:{port} (Foxglove: Open connection, Foxglove WebSocket)");
+    eprintln!(
+        "live: ws://127.0.0.1:{port} (Foxglove: Open connection, Foxglove WebSocket; \
+         subprotocols {})",
+        log::LIVE_SUBPROTOCOLS.join(", ")
+    );
     Ok(true)
 }
 

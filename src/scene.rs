@@ -11,6 +11,7 @@ use hexapod_kinematics::nalgebra::{Rotation3, UnitQuaternion, Vector3 as V3};
 use hexapod_kinematics::urdf::{FOOT_RADIUS_M, LIMB_RADIUS_M, TIBIA_CYLINDER_FRACTION, link_name};
 use hexapod_kinematics::{ImageFrame, Robot};
 use hexapod_nav::{Course, EdgeKind};
+use hexapod_sim::PinholeCamera;
 
 /// The camera's frame id (fixed to the body; its pose is the camera mount).
 pub const CAMERA_FRAME: &str = "camera";
@@ -139,10 +140,54 @@ fn limb(end: &V3<f64>, radius: f64, col: Option<Color>) -> Option<CylinderPrimit
     })
 }
 
+/// The camera's field of view as lines in the body frame: from the lens to the four image
+/// corners' rays where they meet the floor of the standing robot (`floor_z` in the body frame),
+/// and that footprint on the floor. A ray that misses the floor ends 1 m out.
+pub fn camera_frustum(camera: &PinholeCamera, floor_z: f64) -> SceneEntity {
+    let o = camera.mount.translation.vector;
+    let (w, h) = (camera.width as f64 - 0.5, camera.height as f64 - 0.5);
+    let corners: Vec<V3<f64>> = [(-0.5, -0.5), (w, -0.5), (w, h), (-0.5, h)]
+        .iter()
+        .map(|&(u, v)| {
+            camera.floor_point(u, v, floor_z).unwrap_or_else(|| {
+                o + (camera.mount.rotation * camera.ray_camera(u, v)).normalize()
+            })
+        })
+        .collect();
+    let p = |v: &V3<f64>| Point3 {
+        x: v.x,
+        y: v.y,
+        z: v.z,
+    };
+    let col = color(1.0, 0.8, 0.1, 0.9);
+    let rays = LinePrimitive {
+        r#type: 2, // LINE_LIST
+        pose: pose(V3::zeros(), UnitQuaternion::identity()),
+        thickness: 2.0,
+        scale_invariant: true,
+        points: corners.iter().flat_map(|c| [p(&o), p(c)]).collect(),
+        color: col,
+        ..Default::default()
+    };
+    let footprint = LinePrimitive {
+        r#type: 1, // LINE_LOOP
+        points: corners.iter().map(p).collect(),
+        ..rays.clone()
+    };
+    SceneEntity {
+        timestamp: Some(timestamp(0.0)),
+        frame_id: "body".into(),
+        id: CAMERA_FRAME.into(),
+        frame_locked: true,
+        lines: vec![rays, footprint],
+        ..Default::default()
+    }
+}
+
 /// The robot's links as primitives, each locked to its frame (`body`, `L1_coxa` … `R3_tibia`:
 /// the frames `/tf` and `/tf/legs` move), so the 3D panel shows the robot walking without a
-/// URDF.
-pub fn robot_scene(robot: &Robot) -> SceneUpdate {
+/// URDF; with `camera`, its field of view ([`camera_frustum`]).
+pub fn robot_scene(robot: &Robot, camera: Option<&PinholeCamera>) -> SceneUpdate {
     let (hx, hy) = robot.body_half_extent();
     let mut entities = vec![SceneEntity {
         timestamp: Some(timestamp(0.0)),
@@ -186,6 +231,9 @@ pub fn robot_scene(robot: &Robot) -> SceneUpdate {
             }
             entities.push(e);
         }
+    }
+    if let Some(c) = camera {
+        entities.push(camera_frustum(c, -robot.standing_height));
     }
     SceneUpdate {
         deletions: Vec::new(),
@@ -264,5 +312,29 @@ mod tests {
         f.rgb.truncate(10);
         assert!(camera_image(&f, &mut jpeg).is_none());
         assert!(camera_image(&ImageFrame::new(0, 0), &mut jpeg).is_none());
+    }
+
+    #[test]
+    fn the_frustum_ends_where_the_image_corners_see_the_floor() {
+        // A camera 0.1 m up, looking straight down: its corners' rays meet the floor at
+        // (corner − centre) / focal × height, by similar triangles.
+        let cam = PinholeCamera::looking_down(
+            100,
+            50,
+            200.0,
+            V3::new(0.0, 0.0, 0.1),
+            std::f64::consts::FRAC_PI_2,
+        );
+        let e = camera_frustum(&cam, 0.0);
+        let foot = &e.lines[1].points;
+        assert_eq!(foot.len(), 4);
+        for q in foot {
+            assert!(q.z.abs() < 1e-12);
+            assert!((q.x.abs() - 25.0 / 200.0 * 0.1).abs() < 1e-9, "{q:?}");
+            assert!((q.y.abs() - 50.0 / 200.0 * 0.1).abs() < 1e-9, "{q:?}");
+        }
+        let rays = &e.lines[0].points;
+        assert_eq!(rays.len(), 8);
+        assert!(rays.iter().step_by(2).all(|o| (o.z - 0.1).abs() < 1e-12));
     }
 }
