@@ -81,6 +81,11 @@ impl Controller {
         self.mission.replans()
     }
 
+    /// Whether the mission follows a line now (its motion command is line following).
+    pub fn following_line(&self) -> bool {
+        self.mission.motion_command().action == hexapod_nav::motion::MotionAction::FollowLine
+    }
+
     /// The leg odometry's measured scale (map distance over the gait's).
     pub fn odometry_scale(&self) -> f64 {
         self.mission.odometry().scale()

@@ -4,6 +4,7 @@
 //! algorithm lives here.
 
 pub mod calibrate;
+pub mod campaign;
 pub mod controller;
 pub mod hardware;
 pub mod log;

@@ -5,6 +5,7 @@ use hexapodd::{
     calibrate, hardware, log, optimize_gait, plot, replay, run, teleop_input, teleop_run,
 };
 
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -168,6 +169,12 @@ struct Cli {
     #[arg(long, value_name = "FILE")]
     summary: Option<PathBuf>,
 
+    /// With --sim: run a randomized robot and world, drawn from this seed (friction, masses,
+    /// servos, camera mounting, lighting, tape width, start pose; the controller keeps the
+    /// nominal ones). The draw is recorded in the log's /run/config.
+    #[arg(long, value_name = "SEED", requires = "sim")]
+    world_seed: Option<u64>,
+
     /// No progress lines.
     #[arg(long, short)]
     quiet: bool,
@@ -231,6 +238,35 @@ enum Command {
         #[arg(long, default_value_t = 0.05)]
         stride: f64,
     },
+    /// Courses: `course generate` writes a valid course file under the seed's rules.
+    Course {
+        #[command(subcommand)]
+        action: CourseAction,
+    },
+    /// Many simulated missions on generated courses and randomized robots, each judged by the
+    /// ground truth: a row per run (runs.jsonl, with the command that reproduces it), a
+    /// summary (summary.json) and a chart (success.png) in the output directory. A directory
+    /// that holds this campaign's partial rows is resumed; one that holds another is refused.
+    Campaign {
+        /// Runs.
+        #[arg(long, default_value_t = 100)]
+        runs: usize,
+        /// The campaign's seed: each run's course, goals and robot are drawn from it.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Dynamic model: thesis, rapier, or both (alternating).
+        #[arg(long, default_value = "thesis", value_parser = ["thesis", "rapier", "both"])]
+        model: String,
+        /// Runs at a time (default: the machine's cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// The output directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// Goals per run.
+        #[arg(long, default_value_t = hexapodd::campaign::GOALS_PER_RUN)]
+        goals_per_run: usize,
+    },
     /// Detect the line in image files (PNG, JPEG, PPM): per frame the goal points (px of the
     /// input image) and where they lie on the floor by the seed's calibration (m, body frame),
     /// or "no line". The seed's "virtual-cam" workflow.
@@ -249,6 +285,42 @@ enum Command {
         #[arg(long)]
         luminance: bool,
     },
+}
+
+#[derive(Debug, Subcommand)]
+enum CourseAction {
+    /// Generate a course (TOML, the format of `config/course.toml`): junctions on a jittered
+    /// grid joined by tape (tees, four-way crosses, dead ends, corners of 0.5 m radius), goals
+    /// on lines, an off-line edge, floors of three materials. The same seed gives the same
+    /// course.
+    Generate {
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// The floor's size, m, `WxH`.
+        #[arg(long, default_value = "8x6", value_name = "WxH")]
+        size: String,
+        /// Grid points to use (junctions and corners).
+        #[arg(long, default_value_t = 12)]
+        nodes: usize,
+        /// Write the course here (default: standard output).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+/// `WxH` in metres.
+fn parse_size(s: &str) -> Result<[f64; 2]> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .with_context(|| format!("--size: expected WxH in m (e.g. 8x6), found `{s}`"))?;
+    let p = |v: &str| -> Result<f64> {
+        v.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite() && *v > 0.0)
+            .with_context(|| format!("--size: expected WxH in m (e.g. 8x6), found `{s}`"))
+    };
+    Ok([p(w)?, p(h)?])
 }
 
 fn load(robot: &Option<PathBuf>) -> Result<(Robot, RobotConfig)> {
@@ -542,6 +614,9 @@ fn sim(cli: &Cli, robot: Robot, robot_cfg: &RobotConfig) -> Result<()> {
     }
     let live = start_live(cli)?;
     let m = mission_inputs(cli)?;
+    let world = cli
+        .world_seed
+        .map(|s| hexapod_sim::WorldDraw::draw(s, &hexapod_sim::WorldRanges::default()));
     let config = log::RunConfig {
         robot_toml: robot_cfg.to_toml(),
         course_toml: m.course_toml.clone(),
@@ -550,6 +625,7 @@ fn sim(cli: &Cli, robot: Robot, robot_cfg: &RobotConfig) -> Result<()> {
         goals: m.goal_names.clone(),
         step_length_m: cli.step,
         control_hz: cli.rate,
+        world: world.as_ref().and_then(|w| serde_json::to_value(w).ok()),
     };
     let (course, gait, goals) = (m.course, m.gait, m.goals);
     if !(cli.rate.is_finite() && cli.rate > 0.0) {
@@ -593,6 +669,7 @@ fn sim(cli: &Cli, robot: Robot, robot_cfg: &RobotConfig) -> Result<()> {
         rt: cli.rt,
         live,
         image_hz: cli.image_hz,
+        world,
     };
     let summary = run::simulate(options)?;
     println!("{summary}");
@@ -740,6 +817,74 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Calibrate { .. } => {
             anyhow::bail!("calibrate needs the board's port: hexapodd --serial PORT calibrate")
+        }
+        Command::Course {
+            action:
+                CourseAction::Generate {
+                    seed,
+                    size,
+                    nodes,
+                    out,
+                },
+        } => {
+            let cfg = hexapod_nav::generator::GeneratorConfig {
+                size_m: parse_size(&size)?,
+                nodes,
+                ..Default::default()
+            };
+            let course = hexapod_nav::generator::generate(seed, &cfg)?;
+            let text = hexapod_nav::generator::to_toml(&course)?;
+            match out {
+                Some(p) => {
+                    std::fs::write(&p, &text)
+                        .with_context(|| format!("{}: cannot write", p.display()))?;
+                    println!(
+                        "{}: {} nodes, {} edges",
+                        p.display(),
+                        course.nodes.len(),
+                        course.edges.len()
+                    );
+                }
+                None => print!("{text}"),
+            }
+            Ok(())
+        }
+        Command::Campaign {
+            runs,
+            seed,
+            model,
+            jobs,
+            out,
+            goals_per_run,
+        } => {
+            if runs == 0 {
+                anyhow::bail!("--runs: expected at least one run");
+            }
+            let spec = hexapodd::campaign::CampaignSpec {
+                runs,
+                seed,
+                model,
+                course: hexapod_nav::generator::GeneratorConfig::default(),
+                goals_per_run,
+                time_per_goal_s: hexapodd::campaign::TIME_PER_GOAL_S,
+                version: env!("CARGO_PKG_VERSION").to_owned(),
+            };
+            let jobs =
+                jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+            let s = hexapodd::campaign::campaign(&hexapodd::campaign::CampaignOptions {
+                spec,
+                jobs,
+                out: out.clone(),
+                progress: !cli.quiet && std::io::stderr().is_terminal(),
+                robot_cfg: cfg.clone(),
+                robot: robot.clone(),
+            })?;
+            println!("{s}");
+            println!("rows: {}", out.join("runs.jsonl").display());
+            if s.false_arrivals > 0 {
+                anyhow::bail!("{} false arrivals in the campaign", s.false_arrivals);
+            }
+            Ok(())
         }
         Command::Plot { log, out, scale } => {
             let p = plot::plot(&log, &out, scale)?;

@@ -107,6 +107,9 @@ pub struct Summary {
     pub replans: u32,
     /// The leg odometry's scale the mission measured (map distance over the gait's).
     pub odometry_scale: f64,
+    /// The longest stretch the body was truly off the line the mission believed it followed,
+    /// s (a wrong branch taken unnoticed).
+    pub wrong_edge_s: f64,
     pub log_path: Option<String>,
     /// The body centre's distance from the nearest tape at the end, m.
     pub tape_distance_end_m: f64,
@@ -389,6 +392,13 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
             MissionStatus::Stopped(_) => judge.verdict().goals_claimed,
         };
         judge.observe(s.time_s, xy, claimed);
+        let believed = match &out.status {
+            MissionStatus::Running {
+                traversal: Some(t), ..
+            } if controller.following_line() => Some(t.edge),
+            _ => None,
+        };
+        judge.observe_belief(period, xy, believed);
         // Path length sampled every half second: the gait's sway is not distance walked.
         if (s.time_s / 0.5).floor() != ((s.time_s - period) / 0.5).floor() {
             distance += (xy - last_xy).norm();
@@ -546,6 +556,7 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         crossroads_seen: crossroads,
         replans: controller.replans(),
         odometry_scale: controller.odometry_scale(),
+        wrong_edge_s: judge.wrong_edge_s(),
         log_path,
         tape_distance_end_m: tape_end,
         rss_kb_at_60s: rss_60.flatten(),

@@ -26,6 +26,7 @@
 
 pub mod astar;
 pub mod course;
+pub mod generator;
 pub mod line_tracker;
 pub mod mission;
 pub mod motion;

@@ -100,7 +100,17 @@ pub struct Judge {
     /// The course's edges as polylines (tapes sampled every 5 cm, off-line edges straight),
     /// for the true edge at a claim.
     edges: Vec<(String, Vec<Vector2<f64>>)>,
+    /// Which edges are taped lines (the others are walked blind).
+    taped: Vec<bool>,
+    /// The current and the longest stretch with the body off the edge the mission believes it
+    /// follows, s.
+    wrong_now_s: f64,
+    wrong_longest_s: f64,
 }
+
+/// The body is on another line than the believed edge's when that edge's tape is farther than
+/// this, m (the tracker keeps the body within a few centimetres of the tape).
+pub const WRONG_EDGE_M: f64 = 0.3;
 
 impl Judge {
     pub fn new(course: &Course, goals: &[Goal]) -> Judge {
@@ -170,27 +180,40 @@ impl Judge {
             verdicts,
             claimed: 0,
             edges,
+            taped: course.edges.iter().map(|e| e.tape.is_some()).collect(),
+            wrong_now_s: 0.0,
+            wrong_longest_s: 0.0,
         }
     }
 
     /// The edge whose line (tape, or straight line when off-line) is nearest `p`.
     pub fn true_edge(&self, p: &Vector2<f64>) -> Option<&str> {
-        let seg_dist = |a: &Vector2<f64>, b: &Vector2<f64>| {
-            let ab = b - a;
-            let t = ((p - a).dot(&ab) / ab.norm_squared().max(1e-12)).clamp(0.0, 1.0);
-            (a + ab * t - p).norm()
-        };
         self.edges
             .iter()
-            .map(|(name, pts)| {
-                let d = pts
-                    .windows(2)
-                    .map(|w| seg_dist(&w[0], &w[1]))
-                    .fold(f64::INFINITY, f64::min);
-                (name, d)
-            })
+            .map(|(name, pts)| (name, polyline_distance(pts, p)))
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .map(|(n, _)| n.as_str())
+    }
+
+    /// One control tick of `dt` s while the mission believes it follows edge index `edge`'s
+    /// line: the time the body is truly off that line (further than [`WRONG_EDGE_M`]) is a
+    /// wrong branch the mission has not noticed.
+    pub fn observe_belief(&mut self, dt: f64, p: Vector2<f64>, edge: Option<usize>) {
+        let off = edge
+            .filter(|&e| self.taped.get(e).copied().unwrap_or(false))
+            .map(|e| polyline_distance(&self.edges[e].1, &p) > WRONG_EDGE_M)
+            .unwrap_or(false);
+        if off {
+            self.wrong_now_s += dt;
+            self.wrong_longest_s = self.wrong_longest_s.max(self.wrong_now_s);
+        } else {
+            self.wrong_now_s = 0.0;
+        }
+    }
+
+    /// The longest stretch the body was off the line the mission believed it followed, s.
+    pub fn wrong_edge_s(&self) -> f64 {
+        self.wrong_longest_s
     }
 
     fn distance(&self, i: usize, p: &Vector2<f64>) -> f64 {
@@ -253,6 +276,18 @@ impl Judge {
             goals: self.verdicts.clone(),
         }
     }
+}
+
+/// Distance from `p` to a polyline, m.
+fn polyline_distance(pts: &[Vector2<f64>], p: &Vector2<f64>) -> f64 {
+    pts.windows(2)
+        .map(|w| {
+            let (a, b) = (w[0], w[1]);
+            let ab = b - a;
+            let t = ((p - a).dot(&ab) / ab.norm_squared().max(1e-12)).clamp(0.0, 1.0);
+            (a + ab * t - p).norm()
+        })
+        .fold(f64::INFINITY, f64::min)
 }
 
 #[cfg(test)]
@@ -325,6 +360,24 @@ mod tests {
         let t = e.tape.as_ref().unwrap();
         let p = t.point_at(0.3 * t.length()) + Vector2::new(0.01, 0.0);
         assert_eq!(j.true_edge(&p), Some("b"));
+    }
+
+    #[test]
+    fn a_body_off_the_believed_line_is_a_wrong_branch() {
+        let c = course();
+        let b = c.edges.iter().position(|e| e.name == "b").unwrap();
+        let t = c.edges[b].tape.as_ref().unwrap();
+        let on = t.point_at(0.5 * t.length());
+        let mut j = Judge::new(&c, &[]);
+        for _ in 0..100 {
+            j.observe_belief(0.02, on, Some(b));
+        }
+        assert_eq!(j.wrong_edge_s(), 0.0);
+        // 1 m away from every point of edge b (the loop's west side is at x = 0.4).
+        for _ in 0..100 {
+            j.observe_belief(0.02, Vector2::new(2.0, 2.0), Some(b));
+        }
+        assert!((j.wrong_edge_s() - 2.0).abs() < 1e-9);
     }
 
     #[test]
