@@ -19,7 +19,8 @@ info string:
   ```toml, ```json parsed.
   ```text          not checked (key maps, illustrations).
 
-Every relative link and image, [text](path) or [text](path#anchor), must name an existing file,
+docs/foxglove-layout.json must be JSON naming only topics of the guide's table. Every
+relative link and image, [text](path) or [text](path#anchor), must name an existing file,
 and an anchor a heading of that file (GitHub's slugs). Exits 1 with one line per failure.
 """
 
@@ -28,6 +29,7 @@ import json
 import os
 import re
 import shlex
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -36,22 +38,23 @@ import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-FENCE = re.compile(r"^```(.*)$")
+FENCE = re.compile(r"^(\s*)```(.*)$")
 LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)(?:\s+\"[^\"]*\")?\)")
 
 
 def blocks(text):
     """(line number, info string, body) of each fenced block."""
-    out, info, body, start = [], None, [], 0
+    out, info, body, start, indent = [], None, [], 0, ""
     for n, line in enumerate(text.splitlines(), 1):
         m = FENCE.match(line)
         if m and info is None:
-            info, body, start = m.group(1).strip(), [], n
-        elif line.startswith("```") and info is not None:
+            indent, info, body, start = m.group(1), m.group(2).strip(), [], n
+        elif m and info is not None:
             out.append((start, info, "\n".join(body) + "\n"))
             info = None
         elif info is not None:
-            body.append(line)
+            # A block indented in a list item: its lines carry the fence's indentation.
+            body.append(line[len(indent) :] if line.startswith(indent) else line)
     return out
 
 
@@ -65,13 +68,13 @@ def slug(heading):
 def anchors(path):
     text = path.read_text(encoding="utf-8")
     # Headings outside code blocks only.
-    text = re.sub(r"^```.*?^```", "", text, flags=re.S | re.M)
+    text = re.sub(r"^\s*```.*?^\s*```", "", text, flags=re.S | re.M)
     return {slug(m.group(1)) for m in re.finditer(r"^#+\s+(.*)$", text, re.M)}
 
 
 def check_links(path, text, fail):
     # Links inside code blocks are code, not links.
-    prose = re.sub(r"^```.*?^```", "", text, flags=re.S | re.M)
+    prose = re.sub(r"^\s*```.*?^\s*```", "", text, flags=re.S | re.M)
     prose = re.sub(r"`[^`\n]*`", "", prose)
     for m in LINK.finditer(prose):
         target = m.group(1)
@@ -151,6 +154,37 @@ def parse_check(words, hexapodd, cwd, fail, where):
                 fail(f"{where}: `{' '.join(words)}`: no such path {p}")
 
 
+def check_layout(fail):
+    """docs/foxglove-layout.json is JSON, and every topic it shows is one the guide lists."""
+    path = ROOT / "docs/foxglove-layout.json"
+    try:
+        layout = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as e:
+        fail(f"docs/foxglove-layout.json: {e}")
+        return
+    guide = (ROOT / "docs/guide.md").read_text(encoding="utf-8")
+    topics = set()
+
+    def walk(v):
+        if isinstance(v, dict):
+            for k, x in v.items():
+                if k == "publish":  # the 3D panel's click-to-publish defaults
+                    continue
+                if k.startswith("/"):
+                    topics.add(k)
+                walk(x)
+        elif isinstance(v, list):
+            for x in v:
+                walk(x)
+        elif isinstance(v, str) and re.match(r"^/[a-z]", v):
+            topics.add(v.split(".")[0])
+
+    walk(layout["configById"])
+    for t in sorted(topics):
+        if f"`{t}`" not in guide:
+            fail(f"docs/foxglove-layout.json: topic {t} is not in docs/guide.md's topic table")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hexapodd", default=str(ROOT / "target/debug/hexapodd"))
@@ -228,10 +262,9 @@ def main():
                     json.loads(body)
                 except json.JSONDecodeError as e:
                     fail(f"{where}: {e}")
-    for entry in cwd.iterdir():
-        if entry.is_symlink():
-            entry.unlink()
-    subprocess.run(["rm", "-rf", str(cwd)])
+    check_layout(fail)
+    # rmtree removes the links, never what they point to.
+    shutil.rmtree(cwd)
     for f in failures:
         print(f, file=sys.stderr)
     print(

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Every test of the project, from a fresh clone: installs what the tests need, checks
-# formatting and lints, and runs the whole test suite. Exits non-zero when anything fails.
+# formatting and lints, runs the whole test suite, and runs the documentation's examples.
+# Exits non-zero when anything fails.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -40,3 +41,8 @@ rm -rf target/wheels
     --no-deps target/wheels/hexapod-*.whl
 HEXAPOD_TEST_LOG="$PWD/$log" HEXAPOD_TEST_SUMMARY="$PWD/target/test-mission.json" \
     "$venv/bin/python" -m pytest -q python/tests
+
+# The documentation: README.md, CHANGELOG.md and docs/*.md. Their examples run against the
+# debug build (the ones that need hardware or a long run are parsed by hexapodd), their output
+# blocks match, and every relative link resolves (about 10 s).
+"$venv/bin/python" scripts/check_docs.py --hexapodd target/debug/hexapodd
