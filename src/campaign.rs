@@ -71,7 +71,7 @@ impl RunSpec {
         let model = match spec.model.as_str() {
             "thesis" => ModelKind::Thesis,
             "rapier" => ModelKind::Rapier,
-            _ if index % 2 == 0 => ModelKind::Thesis,
+            _ if index.is_multiple_of(2) => ModelKind::Thesis,
             _ => ModelKind::Rapier,
         };
         let course_seed = mix(spec.seed, index as u64, 1);

@@ -161,7 +161,7 @@ fn check(cfg: &GeneratorConfig) -> Result<(), GenerateError> {
 /// A course under the seed's rules, from `seed`; see the module's doc.
 pub fn generate(seed: u64, cfg: &GeneratorConfig) -> Result<CourseConfig, GenerateError> {
     check(cfg)?;
-    let mut rng = Rng(seed ^ 0xC0_05E5_EED5);
+    let mut rng = Rng(seed ^ 0x00C0_05E5_EED5);
     let margin = 0.8;
     let cols = (((cfg.size_m[0] - 2.0 * margin) / cfg.spacing_m).floor() as usize + 1).max(2);
     let rows = (((cfg.size_m[1] - 2.0 * margin) / cfg.spacing_m).floor() as usize + 1).max(2);

@@ -835,6 +835,10 @@ pub struct Mission {
     relocalizations: u32,
     stopped: Option<MissionStatus>,
     odometry: OdometryScale,
+    /// Why the robot's place is not confirmed by what it saw since the last fix (a crossroad
+    /// the map has that was not seen, a tape whose turning the body did not follow): no goal
+    /// is claimed on such a place.
+    unconfirmed: Option<String>,
 }
 
 /// The leg odometry's measured error: the ratio of the map's distance to the gait's dead
@@ -963,7 +967,14 @@ impl Mission {
             relocalizations: 0,
             stopped: None,
             odometry: OdometryScale::default(),
+            unconfirmed: None,
         })
+    }
+
+    /// Why the place the mission believes it is at is not confirmed by an observation, if it
+    /// is not.
+    pub fn unconfirmed(&self) -> Option<&str> {
+        self.unconfirmed.as_deref()
     }
 
     /// The leg odometry's scale as measured so far.
@@ -1034,7 +1045,20 @@ impl Mission {
         self.localization.dead_reckon(p);
         match self.traversal {
             Some(t) if self.motion.is_following() && p.line.is_some() && !self.approaching => {
-                self.localization.follow_tape(t, p.moved.x, p.turned_rad)
+                let was_off = self.localization.off_tape;
+                self.localization.follow_tape(t, p.moved.x, p.turned_rad);
+                if was_off.is_none()
+                    && self.localization.off_tape.is_some()
+                    && self.unconfirmed.is_none()
+                {
+                    self.unconfirmed = Some(format!(
+                        "the body did not turn as the tape of edge `{}` does",
+                        self.course
+                            .edges
+                            .get(t.edge)
+                            .map_or("?", |e| e.name.as_str())
+                    ));
+                }
             }
             _ => self.localization.track = None,
         }
@@ -1059,6 +1083,26 @@ impl Mission {
         } else {
             self.motion.step(p, dt)
         };
+        if out.status == MotionStatus::Done
+            && self.motion.ended_at_bound()
+            && self.motion.command().until == Some(StopCriterion::Crossroad)
+            && self.unconfirmed.is_none()
+        {
+            let node = self
+                .traversal
+                .and_then(|t| self.course.nodes.get(t.to))
+                .map_or(0, |n| n.id);
+            self.unconfirmed = Some(format!(
+                "the crossroad at node {node} was not seen where the map has it"
+            ));
+        }
+        if out.status == MotionStatus::Done
+            && !self.motion.ended_at_bound()
+            && self.motion.command().until == Some(StopCriterion::LineLost)
+        {
+            // The line's end seen where the map has a dead end: a fix.
+            self.unconfirmed = None;
+        }
         let sighting = self.localization.step(
             p,
             dt,
@@ -1067,6 +1111,9 @@ impl Mission {
                     && self.motion.command().action == MotionAction::FollowLine,
             expected.map(|t| t.to),
         );
+        if sighting.is_some_and(|s| s.expected) {
+            self.unconfirmed = None;
+        }
         if let (Some(s), Some(t)) = (sighting, expected)
             && s.expected
             && let Some(tape) = self.course.edges.get(t.edge).and_then(|e| e.tape.as_ref())
@@ -1140,6 +1187,12 @@ impl Mission {
                 edge_done = false;
                 relocalized = false;
                 match cmd {
+                    PathCommand::GoalReached if self.unconfirmed.is_some() => {
+                        let why = self.unconfirmed.clone().unwrap_or_default();
+                        return self.stop(MissionFailure::Lost(format!(
+                            "at the goal by dead reckoning only ({why}): not claimed"
+                        )));
+                    }
                     PathCommand::GoalReached => {
                         self.goal = self.goals.step(&GoalEvents { reached: true }, dt);
                         if self.goal == GoalCommand::Finished {

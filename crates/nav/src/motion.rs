@@ -259,6 +259,8 @@ pub struct MotionManager {
     stop_target: Option<Vector2<f64>>,
     /// The seek's scan has been made.
     scanned: bool,
+    /// The last command ended at its distance bound, its criterion not observed.
+    ended_at_bound: bool,
     /// Where the last line seen ended in view, if it did.
     last_end: Option<Vector2<f64>>,
 }
@@ -283,12 +285,19 @@ impl MotionManager {
             recoveries: 0,
             stop_target: None,
             scanned: false,
+            ended_at_bound: false,
             last_end: None,
         })
     }
 
     pub fn config(&self) -> &MotionConfig {
         &self.cfg
+    }
+
+    /// Whether the last command was done at its distance bound, without observing its stop
+    /// criterion (a crossroad not seen where the map has one).
+    pub fn ended_at_bound(&self) -> bool {
+        self.ended_at_bound
     }
 
     pub fn command(&self) -> &MotionCommand {
@@ -319,6 +328,7 @@ impl MotionManager {
         self.recoveries = 0;
         self.stop_target = None;
         self.scanned = false;
+        self.ended_at_bound = false;
         self.tracker.reset();
         if command.action == MotionAction::StopOnLine {
             match self
@@ -419,6 +429,7 @@ impl MotionManager {
             .is_some_and(|m| self.path_m >= m);
         let over_time = self.command.max_time_s.is_some_and(|t| self.elapsed_s >= t);
         if over_distance && self.command.done_at_bound {
+            self.ended_at_bound = true;
             return self.finish(MotionStatus::Done);
         }
         if let Phase::Searching(search) = self.phase

@@ -129,10 +129,15 @@ impl QueuedCommand {
 
 /// How far past a crossroad's first sighting the robot keeps following the line before the
 /// node counts as reached, m. The camera sees the floor 0.18–0.48 m ahead of the body centre
-/// (SPEC §3), so a junction is first seen about 0.45 m ahead once the debounce has passed; the
-/// default walks the body centre close to the node, where a turn onto the next edge starts on
-/// the line. The seed does not say how the approach is done.
-pub const CROSSROAD_APPROACH_M: f64 = 0.35;
+/// (SPEC §3), but a junction's branches enter the view later than its centre does (on a
+/// curve, or a tee's side branch): measured against the simulator's ground truth on generated
+/// courses and the seed's, 0.35 m walked the body 0.1–0.2 m past the node, 0.25 m ends it
+/// within the judge's 0.15 m. The seed does not say how the approach is done.
+pub const CROSSROAD_APPROACH_M: f64 = 0.25;
+
+/// At a dead end the line is lost when its end leaves the camera's view at the footprint's
+/// near edge, 0.18 m ahead of the body centre (SPEC §3): walked blind onto the node, m.
+pub const LINE_END_APPROACH_M: f64 = 0.18;
 
 /// A blind walk onto a node that has tape stops this far short of it and then seeks the line,
 /// m (the camera sees the line before the body is over it).
@@ -159,9 +164,10 @@ pub enum EdgeEnd {
 ///
 /// * a taped edge: turn to face the edge, then follow the line until the end node is observed —
 ///   a crossroad (then [`CROSSROAD_APPROACH_M`] more along the line), the line's end at a dead
-///   end, or, where two tapes meet in line, the edge's length; a crossroad not seen within
-///   1.15 × the length + 0.5 m of dead reckoning counts as reached (its branches can stay out of
-///   the camera's narrow view when the robot arrives on a curve), a line end counts only after
+///   end (then [`LINE_END_APPROACH_M`] walked blind onto it), or, where two tapes meet in line,
+///   the edge's length; a crossroad not seen within 1.15 × the length + 0.5 m of dead reckoning
+///   ends the edge (its branches can stay out of the camera's narrow view when the robot arrives
+///   on a curve) but leaves the place unconfirmed: no goal is claimed there, a line end counts only after
 ///   half the length (a line lost earlier, at a curve, is searched for) and fails if not seen
 ///   within 1.3 × the length + 1 m (the robot is then lost);
 /// * an edge without tape: turn to face the far node, walk blind the straight distance; when the
@@ -189,11 +195,17 @@ pub fn default_queue(
                     Some(StopCriterion::DistanceM(CROSSROAD_APPROACH_M)),
                 ));
             }
-            EdgeEnd::LineEnd => q.push(
-                QueuedCommand::new(Action::FollowLine, Some(StopCriterion::LineLost))
-                    .with_max_distance(bound)
-                    .with_min_distance(0.5 * length_m),
-            ),
+            EdgeEnd::LineEnd => {
+                q.push(
+                    QueuedCommand::new(Action::FollowLine, Some(StopCriterion::LineLost))
+                        .with_max_distance(bound)
+                        .with_min_distance(0.5 * length_m),
+                );
+                q.push(QueuedCommand::new(
+                    Action::WalkBlind,
+                    Some(StopCriterion::DistanceM(LINE_END_APPROACH_M)),
+                ));
+            }
             EdgeEnd::PassThrough | EdgeEnd::Untaped => q.push(QueuedCommand::new(
                 Action::FollowLine,
                 Some(StopCriterion::DistanceM(length_m)),

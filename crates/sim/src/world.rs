@@ -130,7 +130,7 @@ impl WorldDraw {
     /// A draw from `ranges`, a pure function of `seed`.
     pub fn draw(seed: u64, ranges: &WorldRanges) -> WorldDraw {
         // Spread nearby seeds over the generator's state.
-        let mut rng = Pcg64Mcg::seed_from_u64(seed ^ 0x5EED_0F_A_3A11);
+        let mut rng = Pcg64Mcg::seed_from_u64(seed ^ 0x05EE_D0FA_3A11);
         let mut sym = |r: f64| {
             if r > 0.0 {
                 rng.random_range(-r..=r)
