@@ -507,12 +507,12 @@ pub fn campaign(o: &CampaignOptions) -> Result<CampaignSummary> {
     );
     bar.set_position(done.len() as u64);
     if !done.is_empty() {
-        bar.println(format!(
+        eprintln!(
             "resuming: {} of {} runs already in {}",
             done.len(),
             o.spec.runs,
             rows_path.display()
-        ));
+        );
     }
     let wall = std::time::Instant::now();
     let pool = rayon::ThreadPoolBuilder::new()

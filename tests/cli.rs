@@ -287,8 +287,18 @@ fn the_main_job_reaches_every_goal_of_the_seed_course() {
     assert!(out.status.success(), "{stdout}");
     let text = std::fs::read_to_string(&summary).unwrap();
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    // Judged by the simulator's ground truth: every goal claimed is truly reached.
     assert_eq!(v["goals_reached"], 4, "{text}");
+    assert_eq!(v["goals_claimed"], 4, "{text}");
+    assert_eq!(v["false_arrivals"], 0, "{text}");
     assert_eq!(v["goals_total"], 4, "{text}");
+    for g in v["goals"].as_array().unwrap() {
+        let (d, r) = (
+            g["claimed_distance_m"].as_f64().unwrap(),
+            g["capture_radius_m"].as_f64().unwrap(),
+        );
+        assert!(d <= r, "goal {} claimed {d} m from it: {text}", g["goal"]);
+    }
     assert!(v["tape_distance_mean_m"].as_f64().unwrap() < 0.03, "{text}");
     // Never a negative ZMP margin for longer than 50 ms (at the 50 Hz control rate).
     assert!(
@@ -1278,5 +1288,107 @@ fn live_serves_the_topics_over_the_foxglove_websocket_protocol() {
     }
     child.kill().unwrap();
     child.wait().unwrap();
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A small campaign on generated courses and randomized robots: every row judged by the
+/// ground truth, the same rows whatever the number of workers, a directory of another
+/// campaign refused, this campaign's resumed without running anything again.
+#[test]
+fn a_small_campaign_is_judged_by_the_truth_reproducible_and_resumable() {
+    let dir = scratch("hexapodd-campaign");
+    let a = dir.join("a");
+    let b = dir.join("b");
+    let run = |out: &std::path::Path, jobs: &str, seed: &str| {
+        hexapodd(&[
+            "campaign",
+            "--runs",
+            "6",
+            "--seed",
+            seed,
+            "--jobs",
+            jobs,
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    let out = run(&a, "2", "7");
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(stdout.contains("campaign seed 7: 6 runs"), "{stdout}\n{stderr}");
+    let rows = |d: &std::path::Path| {
+        let mut v: Vec<serde_json::Value> = std::fs::read_to_string(d.join("runs.jsonl"))
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        v.sort_by_key(|r| r["index"].as_u64().unwrap());
+        for r in &mut v {
+            r["wall_time_s"] = 0.0.into();
+        }
+        v
+    };
+    let ra = rows(&a);
+    assert_eq!(ra.len(), 6);
+    let mut successes = 0;
+    for r in &ra {
+        let (claimed, reached, false_) = (
+            r["goals_claimed"].as_u64().unwrap(),
+            r["goals_reached"].as_u64().unwrap(),
+            r["false_arrivals"].as_u64().unwrap(),
+        );
+        // The judge's arithmetic, and a claim without truth behind it never a success.
+        assert_eq!(claimed, reached + false_, "{r}");
+        let success = r["success"].as_bool().unwrap();
+        assert_eq!(success, r["failure"] == "none", "{r}");
+        if false_ > 0 {
+            assert!(!success, "{r}");
+        }
+        if success {
+            assert_eq!(reached, r["goals"].as_array().unwrap().len() as u64, "{r}");
+        }
+        successes += success as usize;
+        // The command names the generated course file, which loads.
+        let cmd = r["command"].as_str().unwrap();
+        let course = cmd.split_whitespace().nth(3).unwrap();
+        assert!(std::path::Path::new(course).exists(), "{cmd}");
+    }
+    // The floor measured on this seed (3 of 6 when it was set); a regression shows here.
+    assert!(successes >= 3, "{successes} of 6 runs truly reached every goal");
+    assert!(a.join("summary.json").exists() && a.join("success.png").exists());
+    // The same rows with one worker.
+    run(&b, "1", "7");
+    assert_eq!(ra, rows(&b), "the rows depend on the number of workers");
+    // Another campaign into the same directory: refused, nothing lost.
+    let out = run(&a, "2", "8");
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("holds another campaign"), "{err}");
+    assert_eq!(ra, rows(&a));
+    // The same campaign again: resumed, no run repeated.
+    let out = run(&a, "2", "7");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("resuming: 6 of 6 runs") || out.status.code() == Some(1), "{err}");
+    assert_eq!(ra, rows(&a));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// `course generate` writes a course the simulator loads; the same seed, the same text; bad
+/// sizes are one clear line.
+#[test]
+fn course_generate_writes_a_loadable_course() {
+    let dir = scratch("hexapodd-course-gen");
+    let p = dir.join("c.toml");
+    let out = hexapodd(&["course", "generate", "--seed", "3", "--out", p.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&p).unwrap();
+    let again = hexapodd(&["course", "generate", "--seed", "3"]);
+    assert_eq!(String::from_utf8_lossy(&again.stdout), text);
+    hexapod_nav::Course::parse(&text, "c.toml").unwrap();
+    let bad = hexapodd(&["course", "generate", "--size", "8by6"]);
+    assert!(!bad.status.success());
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("--size: expected WxH"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
