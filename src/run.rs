@@ -312,6 +312,18 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
     let mut periods: Vec<f64> = Vec::with_capacity(if o.realtime { steps as usize } else { 0 });
     let (mut misses, mut last_tick) = (0u64, Instant::now());
     let tick_period = std::time::Duration::from_secs_f64(period);
+    // A progress bar where stdout is a terminal; the progress lines (on stderr) elsewhere.
+    let bar = (o.progress && std::io::IsTerminal::is_terminal(&std::io::stdout())).then(|| {
+        let bar = indicatif::ProgressBar::new(o.duration_s.ceil() as u64);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:40}] sim {pos:>4}/{len} s  {msg}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+        );
+        bar
+    });
     for tick in 0..steps {
         if o.realtime {
             let deadline = wall + tick_period * tick as u32;
@@ -474,7 +486,17 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
                 }));
             }
         }
-        if o.progress && s.time_s - last_print >= 10.0 {
+        if let Some(bar) = &bar {
+            // On a terminal: a bar of simulated time, redrawn a few times a second.
+            if tick % 25 == 0 {
+                bar.set_position(s.time_s as u64);
+                bar.set_message(format!(
+                    "goals claimed {claimed}/{goals_total}  {:.0}× real time  {}",
+                    s.time_s / wall.elapsed().as_secs_f64().max(1e-9),
+                    describe(&out.status, &course)
+                ));
+            }
+        } else if o.progress && s.time_s - last_print >= 10.0 {
             last_print = s.time_s;
             eprintln!(
                 "t = {:6.1} s  at ({:6.2}, {:6.2}) m  {}",
@@ -496,6 +518,9 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
             }
             MissionStatus::Running { .. } => {}
         }
+    }
+    if let Some(bar) = &bar {
+        bar.finish_and_clear();
     }
     let sim_time = robot.state().time_s;
     let (log_messages, log_dropped, log_path) = match logger {

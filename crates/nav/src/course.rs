@@ -560,6 +560,28 @@ impl Tape {
         self.segments.iter().map(Segment::length).sum()
     }
 
+    /// The tape's bends that turn by at least `min_turn_rad`, in order along it: where each
+    /// starts and ends (arc length from the tape's first point, m) and its signed turn (rad,
+    /// positive counter-clockwise).
+    pub fn bends(&self, min_turn_rad: f64) -> Vec<Bend> {
+        let mut out = Vec::new();
+        let mut offset = 0.0;
+        for seg in &self.segments {
+            let l = seg.length();
+            if let Segment::Arc { sweep, .. } = seg
+                && sweep.abs() >= min_turn_rad
+            {
+                out.push(Bend {
+                    start_m: offset,
+                    end_m: offset + l,
+                    turn_rad: *sweep,
+                });
+            }
+            offset += l;
+        }
+        out
+    }
+
     pub fn distance_to(&self, p: &Vector2<f64>) -> f64 {
         self.segments
             .iter()
@@ -617,6 +639,24 @@ impl Tape {
             s -= l;
         }
         self.segments.last().map_or(Vector2::zeros(), Segment::end)
+    }
+}
+
+/// A bend of a tape (one of its arcs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bend {
+    /// Arc length from the tape's first point where the bend starts, m.
+    pub start_m: f64,
+    /// … and where it ends, m.
+    pub end_m: f64,
+    /// Its turn, rad (positive counter-clockwise, travelling from the tape's first point).
+    pub turn_rad: f64,
+}
+
+impl Bend {
+    /// The bend's middle, m along the tape.
+    pub fn middle_m(&self) -> f64 {
+        0.5 * (self.start_m + self.end_m)
     }
 }
 

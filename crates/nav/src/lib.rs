@@ -35,8 +35,8 @@ pub mod view;
 
 pub use astar::{Graph, PlanError, Route, TraceEntry, TraceStep};
 pub use course::{
-    BlockConfig, Course, CourseConfig, Edge, EdgeKind, FloorRegion, HumpsConfig, Material, Node,
-    NodeKind, RampConfig, Segment, StepsConfig, Tape, TerrainConfig, Traversal,
+    Bend, BlockConfig, Course, CourseConfig, Edge, EdgeKind, FloorRegion, HumpsConfig, Material,
+    Node, NodeKind, RampConfig, Segment, StepsConfig, Tape, TerrainConfig, Traversal,
 };
 pub use line_tracker::{LineTracker, LineTrackerConfig, TapeEstimate};
 pub use mission::{Goal, Mission, MissionConfig, MissionOutput, MissionStatus, Perception};

@@ -22,12 +22,15 @@ use hexapod_kinematics::nalgebra::Vector2;
 use thiserror::Error;
 
 use crate::astar::{Graph, PlanError, Route};
-use crate::course::{Course, EdgeKind, Traversal, wrap_angle};
+use crate::course::{Bend, Course, EdgeKind, Traversal, wrap_angle};
 use crate::motion::{
     Debounce, MotionAction, MotionCommand, MotionConfig, MotionFailure, MotionManager, MotionStatus,
 };
 pub use crate::motion::{LinePoints, Perception};
-use crate::transfer::{Action, CROSSROAD_APPROACH_M, EdgeEnd, QueuedCommand, StopCriterion};
+use crate::transfer::{
+    Action, CROSSROAD_APPROACH_M, EdgeEnd, GOAL_APPROACH_MAX_M, GOAL_CROSSROAD_EXIT_M,
+    QueuedCommand, StopCriterion,
+};
 
 /// A mission goal (§14.3.1): reach a node, or travel an edge.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -234,6 +237,8 @@ pub struct TransferManager {
     queue: Vec<QueuedCommand>,
     index: usize,
     done: bool,
+    /// The node of the goal being pursued, if it is a node.
+    goal_node: Option<usize>,
 }
 
 impl TransferManager {
@@ -245,11 +250,17 @@ impl TransferManager {
             queue: Vec::new(),
             index: 0,
             done: false,
+            goal_node: None,
         }
     }
 
     /// The edge's queue is done and its end node reached: like [`TransferManager::reset`], but
     /// the next edge knows how the robot arrived.
+    /// The node of the goal being pursued (index), if the goal is a node.
+    pub fn set_goal_node(&mut self, node: Option<usize>) {
+        self.goal_node = node;
+    }
+
     pub fn arrived(&mut self) {
         let by = self.traversal;
         self.reset();
@@ -338,6 +349,20 @@ impl TransferManager {
             }
             self.traversal = Some(t);
             self.queue = self.course.queue(t);
+            // The goal's crossroad: the approach ends on a mark of the view, not a distance.
+            if self.goal_node == Some(t.to)
+                && self.course.edge_end(t.to) == EdgeEnd::Crossroad
+                && let Some(last) = self.queue.last_mut()
+                && last.action == Action::FollowLine
+                && last.until == Some(StopCriterion::DistanceM(CROSSROAD_APPROACH_M))
+            {
+                *last = QueuedCommand::new(
+                    Action::WalkBlind,
+                    Some(StopCriterion::CrossroadPassed(GOAL_CROSSROAD_EXIT_M)),
+                )
+                .with_max_distance(GOAL_APPROACH_MAX_M)
+                .done_at_bound();
+            }
             self.index = 0;
             self.done = false;
             return match self.queue.first() {
@@ -389,7 +414,16 @@ pub struct CrossroadSighting {
     pub node: usize,
     /// Whether it is the node the route expected.
     pub expected: bool,
+    /// Whether the node is where the dead reckoning puts the crossroad, within
+    /// [`RELOCALIZE_RADIUS_M`] plus [`RELOCALIZE_DRIFT`] of the distance since the last fix.
+    pub plausible: bool,
 }
+
+/// A crossroad that is not the expected one confirms the place only this near where the dead
+/// reckoning puts it, m, …
+pub const RELOCALIZE_RADIUS_M: f64 = 0.5;
+/// … plus this fraction of the distance walked since the last fix.
+pub const RELOCALIZE_DRIFT: f64 = 0.15;
 
 /// Localization on the topological map, with dead reckoning between nodes.
 #[derive(Debug, Clone, PartialEq)]
@@ -416,7 +450,37 @@ pub struct Localization {
     /// does not say where it is or which way it faces.
     at_junction: bool,
     tape_tolerance_rad: f64,
+    /// Each edge's tape bends of at least [`BEND_MIN_TURN_RAD`], in order along the tape.
+    bends: Vec<Vec<Bend>>,
+    /// A bend fix of this tick: how far along the tape the estimate moved, m.
+    bend_shift: Option<BendFix>,
+    /// The body did not turn through a bend of the tape it was believed on (this tick).
+    bend_missed: bool,
 }
+
+/// A fix on a tape's bend: the body turned through the middle of a bend of the map.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BendFix {
+    /// The correction along the tape, m (positive: the body was further than estimated).
+    pub shift_m: f64,
+    /// Where the bend's middle is, m along the tape from the traversal's start.
+    pub at_m: f64,
+}
+
+/// Bends that turn less than this are not used for fixes, rad.
+pub const BEND_MIN_TURN_RAD: f64 = 0.5;
+/// A bend counts as turned through when the body turned at least this fraction of it in its
+/// window (the gait's rotation is half the body's or twice it, depending on the feet's slip) …
+const BEND_SEEN_FRACTION: f64 = 0.3;
+/// … and as missed when it turned less than this fraction.
+const BEND_MISSED_FRACTION: f64 = 0.1;
+/// A bend is turned through once the body has gone this far straight on after it, m.
+const BEND_SETTLE_M: f64 = 0.15;
+/// A bend's middle is looked for within this distance of the estimate, m, …
+const BEND_WINDOW_M: f64 = 0.3;
+/// … plus this fraction of the distance walked since the last fix (the odometry's error
+/// grows with it).
+const BEND_WINDOW_FRACTION: f64 = 0.2;
 
 /// Dead reckoning along a tape: following the line, the body moves along it, so its position
 /// is the tape's point at the distance walked and its heading the tape's direction there.
@@ -435,6 +499,14 @@ struct TapeTrack {
     /// The gait's rotation minus the tape's turning, leaky-integrated over
     /// [`DISCREPANCY_WINDOW_M`] of walking, rad.
     discrepancy: f64,
+    /// The next bend to fix on (index in travel order), the body's turn in the bend's
+    /// direction summed since the estimate came within the bend's window, and that turn's
+    /// moment about the traversal's start (Σ turn · distance along).
+    bend: usize,
+    bend_turn: f64,
+    bend_moment: f64,
+    /// Where (along the estimate) the body last turned at a bend's rate.
+    bend_last: f64,
 }
 
 /// A line in view fixes the heading only with a chord at least this long, m …
@@ -468,7 +540,6 @@ impl Localization {
             .get(node)
             .map_or(Vector2::zeros(), |n| n.position);
         Self {
-            course,
             node,
             position,
             heading,
@@ -483,6 +554,17 @@ impl Localization {
             off_tape: None,
             at_junction: false,
             tape_tolerance_rad: cfg.tape_heading_tolerance_rad,
+            bends: course
+                .edges
+                .iter()
+                .map(|e| match &e.tape {
+                    Some(t) if cfg.bend_matching => t.bends(BEND_MIN_TURN_RAD),
+                    _ => Vec::new(),
+                })
+                .collect(),
+            bend_shift: None,
+            bend_missed: false,
+            course,
         }
     }
 
@@ -504,6 +586,11 @@ impl Localization {
     /// Distance dead-reckoned since the last fix, m.
     pub fn since_fix_m(&self) -> f64 {
         self.since_fix_m
+    }
+
+    /// The bend fix of the last tick, if there was one.
+    pub fn bend_fix(&self) -> Option<BendFix> {
+        self.bend_shift
     }
 
     fn dead_reckon(&mut self, p: &Perception) {
@@ -537,6 +624,28 @@ impl Localization {
             let dir = tape.direction_at(along) * if forward { 1.0 } else { -1.0 };
             (tape.point_at(along), dir.y.atan2(dir.x))
         };
+        let bends = &self.bends[t.edge.min(self.bends.len().saturating_sub(1))];
+        // Bend `i` in travel order: where it starts, ends and its middle (m along the
+        // traversal) and its turn (positive left).
+        let bend_at = |i: usize| -> Option<(f64, f64, f64, f64)> {
+            let n = bends.len();
+            if i >= n {
+                return None;
+            }
+            Some(if forward {
+                let b = bends[i];
+                (b.start_m, b.end_m, b.middle_m(), b.turn_rad)
+            } else {
+                let b = bends[n - 1 - i];
+                (
+                    len - b.end_m,
+                    len - b.start_m,
+                    len - b.middle_m(),
+                    -b.turn_rad,
+                )
+            })
+        };
+        let mut fix = None;
         let track = match self.track {
             Some(k) if k.edge == t.edge && k.forward == forward => {
                 if k.s + forward_m > len {
@@ -545,28 +654,101 @@ impl Localization {
                     self.track = None;
                     return;
                 }
-                let s = (k.s + forward_m).max(0.0);
+                let mut s = (k.s + forward_m).max(0.0);
+                let (mut bend, mut bend_turn, mut bend_moment, mut bend_last) =
+                    (k.bend, k.bend_turn, k.bend_moment, k.bend_last);
+                let mut discrepancy = k.discrepancy;
+                // Bend matching: while the estimate is within a bend's window, the body's
+                // turning in the bend's direction is summed, and its centroid along the
+                // estimate: the body turns through the bend's arc, so that centroid is where
+                // the estimate put the arc's middle, whatever the scale of the gait's rotation
+                // or of its distance. When the window closes the estimate moves by the
+                // difference.
+                let window = BEND_WINDOW_M + BEND_WINDOW_FRACTION * self.since_fix_m;
+                if let Some((start, end, mid, turn)) = bend_at(bend) {
+                    if s >= start - window {
+                        let w = (turned_rad * turn.signum()).max(0.0);
+                        bend_turn += w;
+                        bend_moment += w * s;
+                        // Where the body last turned at a bend's rate (a fifth of it or more).
+                        if w > 0.2 * turn.abs() / (end - start).max(1e-3) * forward_m.abs() {
+                            bend_last = s;
+                        }
+                    }
+                    // The window closes where the body has turned through the bend and gone
+                    // straight on for a while, or at its far end.
+                    let turned_through = bend_turn >= BEND_SEEN_FRACTION * turn.abs()
+                        && s > bend_last + BEND_SETTLE_M
+                        && s > start - window + (end - start);
+                    if turned_through || s > end + window {
+                        if bend_turn >= BEND_SEEN_FRACTION * turn.abs() {
+                            let centroid = bend_moment / bend_turn;
+                            fix = Some(BendFix {
+                                shift_m: mid - centroid,
+                                at_m: s + (mid - centroid),
+                            });
+                            s += mid - centroid;
+                            discrepancy = 0.0;
+                        } else if bend_turn < BEND_MISSED_FRACTION * turn.abs() {
+                            // The window passed without the body turning through the bend:
+                            // it is not on this tape (another branch, or a line that goes on
+                            // straight where the map bends).
+                            let (p, h) = heading_at(s);
+                            self.position = p;
+                            self.heading = wrap_angle(h - turn + bend_turn * turn.signum());
+                            self.track = None;
+                            self.off_tape = Some(t.edge);
+                            self.bend_missed = true;
+                            return;
+                        }
+                        bend += 1;
+                        bend_turn = 0.0;
+                        bend_moment = 0.0;
+                        bend_last = f64::NEG_INFINITY;
+                    }
+                }
                 let (_, h) = heading_at(s);
                 TapeTrack {
                     s,
                     heading: h,
-                    discrepancy: k.discrepancy * (-forward_m.abs() / DISCREPANCY_WINDOW_M).exp()
-                        + wrap_angle(turned_rad - wrap_angle(h - k.heading)),
+                    discrepancy: if fix.is_some() {
+                        0.0
+                    } else {
+                        discrepancy * (-forward_m.abs() / DISCREPANCY_WINDOW_M).exp()
+                            + wrap_angle(turned_rad - wrap_angle(h - k.heading))
+                    },
+                    bend,
+                    bend_turn,
+                    bend_moment,
+                    bend_last,
                     ..k
                 }
             }
             _ => {
                 let (s, _) = tape.project(&self.position);
                 let s = if forward { s } else { len - s };
+                // The first bend that has not begun.
+                let mut bend = 0;
+                while bend_at(bend).is_some_and(|(start, _, _, _)| start < s) {
+                    bend += 1;
+                }
                 TapeTrack {
                     edge: t.edge,
                     forward,
                     s,
                     heading: heading_at(s).1,
                     discrepancy: 0.0,
+                    bend,
+                    bend_turn: 0.0,
+                    bend_moment: 0.0,
+                    bend_last: f64::NEG_INFINITY,
                 }
             }
         };
+        if fix.is_some() {
+            self.since_fix_m = 0.0;
+        }
+        self.bend_shift = fix;
         let (p, h) = heading_at(track.s);
         self.position = p;
         if track.discrepancy.abs() > self.tape_tolerance_rad {
@@ -648,6 +830,7 @@ impl Localization {
                 .filter(|&n| self.course.is_crossroad(n))
                 .min_by(|&a, &b| dist(a).total_cmp(&dist(b)))?,
         };
+        let (seen_at, since_fix) = (dist(node), self.since_fix_m);
         if node == self.node && (self.at_junction || self.since_fix_m < REPEAT_SIGHTING_M) {
             // The same crossroad again, seen from its middle or just past it (the branches
             // come and go from the view as the body turns onto one): not a new fix.
@@ -664,6 +847,7 @@ impl Localization {
         Some(CrossroadSighting {
             node,
             expected: Some(node) == expected,
+            plausible: seen_at <= RELOCALIZE_RADIUS_M + RELOCALIZE_DRIFT * since_fix,
         })
     }
 }
@@ -743,6 +927,9 @@ pub struct MissionConfig {
     /// Ticks of cascading layer changes allowed within one tick (a zero-angle turn completes
     /// at once, an edge completes and the next begins …).
     pub max_cascade: u32,
+    /// Fix the distance along a followed tape where the body turns through the tape's bends
+    /// (and take a bend it does not turn through for a contradiction).
+    pub bend_matching: bool,
 }
 
 impl Default for MissionConfig {
@@ -755,6 +942,7 @@ impl Default for MissionConfig {
             tape_heading_tolerance_rad: 0.8,
             initial_heading_rad: None,
             max_cascade: 16,
+            bend_matching: true,
         }
     }
 }
@@ -855,6 +1043,10 @@ pub struct OdometryScale {
     walked_m: f64,
     /// The gait's forward distance while following the line since the last node fix, m (raw).
     since_node_m: f64,
+    /// At the last measurement since the node: the map's distance from the node and the raw
+    /// distance walked, m.
+    last_map_m: f64,
+    last_walked_m: f64,
 }
 
 /// The prior's weight, m of walking at scale 1.
@@ -870,6 +1062,8 @@ impl Default for OdometryScale {
             map_m: ODOMETRY_PRIOR_M,
             walked_m: ODOMETRY_PRIOR_M,
             since_node_m: 0.0,
+            last_map_m: 0.0,
+            last_walked_m: 0.0,
         }
     }
 }
@@ -893,17 +1087,24 @@ impl OdometryScale {
 
     fn node_fix(&mut self) {
         self.since_node_m = 0.0;
+        self.last_map_m = 0.0;
+        self.last_walked_m = 0.0;
     }
 
-    /// The far crossroad of an edge seen `map_m` (by the map) from the last fix.
+    /// A place seen `map_m` (by the map, along the line) from the last node fix: the far
+    /// crossroad of an edge, or a bend's middle. The stretch since the previous measurement is
+    /// measured once it is long enough.
     fn measure(&mut self, map_m: f64) {
-        let walked = self.since_node_m;
-        if map_m >= ODOMETRY_MIN_EDGE_M && walked > 0.0 {
-            let r = map_m / walked;
+        let map = map_m - self.last_map_m;
+        let walked = self.since_node_m - self.last_walked_m;
+        if map >= ODOMETRY_MIN_EDGE_M && walked > 0.0 {
+            let r = map / walked;
             if (ODOMETRY_SCALE_RANGE[0]..=ODOMETRY_SCALE_RANGE[1]).contains(&r) {
-                self.map_m += map_m;
+                self.map_m += map;
                 self.walked_m += walked;
             }
+            self.last_map_m = map_m;
+            self.last_walked_m = self.since_node_m;
         }
     }
 }
@@ -1046,7 +1247,24 @@ impl Mission {
         match self.traversal {
             Some(t) if self.motion.is_following() && p.line.is_some() && !self.approaching => {
                 let was_off = self.localization.off_tape;
+                self.localization.bend_shift = None;
+                self.localization.bend_missed = false;
                 self.localization.follow_tape(t, p.moved.x, p.turned_rad);
+                if self.localization.bend_missed && self.unconfirmed.is_none() {
+                    self.unconfirmed = Some(format!(
+                        "the body did not turn through a bend of edge `{}`",
+                        self.course
+                            .edges
+                            .get(t.edge)
+                            .map_or("?", |e| e.name.as_str())
+                    ));
+                }
+                if let Some(f) = self.localization.bend_shift {
+                    // The distances along the edge move with the estimate, and the odometry
+                    // is measured against the bend's place on the map.
+                    self.motion.shift_forward(f.shift_m);
+                    self.odometry.measure(f.at_m);
+                }
                 if was_off.is_none()
                     && self.localization.off_tape.is_some()
                     && self.unconfirmed.is_none()
@@ -1060,7 +1278,10 @@ impl Mission {
                     ));
                 }
             }
-            _ => self.localization.track = None,
+            _ => {
+                self.localization.track = None;
+                self.localization.bend_shift = None;
+            }
         }
         // Localization: a crossroad seen while following the line.
         let expected = self.traversal.filter(|_| {
@@ -1103,15 +1324,20 @@ impl Mission {
             // The line's end seen where the map has a dead end: a fix.
             self.unconfirmed = None;
         }
+        // Where the place is unconfirmed, a crossroad seen is not taken for the expected one
+        // on the route's word: it is the crossroad nearest where the dead reckoning says.
+        let trusted = self.unconfirmed.is_none();
         let sighting = self.localization.step(
             p,
             dt,
             self.motion.is_following()
                 || out.status == MotionStatus::Done
                     && self.motion.command().action == MotionAction::FollowLine,
-            expected.map(|t| t.to),
+            expected.map(|t| t.to).filter(|_| trusted),
         );
-        if sighting.is_some_and(|s| s.expected) {
+        if sighting.is_some_and(|s| s.expected || s.plausible) {
+            // A crossroad seen where the map has one: the expected one, or one near where the
+            // dead reckoning says.
             self.unconfirmed = None;
         }
         if let (Some(s), Some(t)) = (sighting, expected)
@@ -1218,6 +1444,14 @@ impl Mission {
                 }
                 PathCommand::Idle | PathCommand::GoalReached => None,
             };
+            let goal_node = match self.goal {
+                GoalCommand::Pursue { index } => match &self.goals.goals()[index] {
+                    Goal::Node(id) => self.course.node_index(*id),
+                    Goal::Edge(_) => None,
+                },
+                GoalCommand::Finished => None,
+            };
+            self.transfer.set_goal_node(goal_node);
             let t_cmd = self.transfer.step(
                 &TransferEvents {
                     traversal,

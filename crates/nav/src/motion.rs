@@ -261,6 +261,8 @@ pub struct MotionManager {
     scanned: bool,
     /// The last command ended at its distance bound, its criterion not observed.
     ended_at_bound: bool,
+    /// Forward distance walked since a crossroad was last in view, m.
+    forward_since_crossroad_m: f64,
     /// Where the last line seen ended in view, if it did.
     last_end: Option<Vector2<f64>>,
 }
@@ -286,6 +288,7 @@ impl MotionManager {
             stop_target: None,
             scanned: false,
             ended_at_bound: false,
+            forward_since_crossroad_m: 0.0,
             last_end: None,
         })
     }
@@ -309,6 +312,15 @@ impl MotionManager {
         self.command.action == MotionAction::FollowLine && self.phase == Phase::Active
     }
 
+    /// Move the distances walked since the command began by `delta_m` (a fix along the line
+    /// found the body that much further than the odometry said).
+    pub fn shift_forward(&mut self, delta_m: f64) {
+        if delta_m.is_finite() {
+            self.forward_m += delta_m;
+            self.path_m = (self.path_m + delta_m).max(0.0);
+        }
+    }
+
     /// Distance walked forward since the command began, m.
     pub fn forward_m(&self) -> f64 {
         self.forward_m
@@ -329,6 +341,7 @@ impl MotionManager {
         self.stop_target = None;
         self.scanned = false;
         self.ended_at_bound = false;
+        self.forward_since_crossroad_m = 0.0;
         self.tracker.reset();
         if command.action == MotionAction::StopOnLine {
             match self
@@ -352,6 +365,10 @@ impl MotionManager {
             StopCriterion::LineFound => self.line.on_s >= self.cfg.line_confirm_s,
             StopCriterion::Crossroad => {
                 self.crossroad_armed && self.crossroad.on_s >= self.cfg.crossroad_confirm_s
+            }
+            StopCriterion::CrossroadPassed(d) => {
+                self.crossroad.off_s >= self.cfg.crossroad_confirm_s
+                    && self.forward_since_crossroad_m >= d
             }
         }
     }
@@ -379,6 +396,11 @@ impl MotionManager {
         // The view, whatever the command.
         self.line.update(p.line.is_some(), dt);
         self.crossroad.update(p.crossroad, dt);
+        if p.crossroad {
+            self.forward_since_crossroad_m = 0.0;
+        } else {
+            self.forward_since_crossroad_m += p.moved.x;
+        }
         if self.crossroad.off_s >= self.cfg.crossroad_confirm_s {
             self.crossroad_armed = true;
         }

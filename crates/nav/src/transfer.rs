@@ -26,6 +26,9 @@ pub enum StopCriterion {
     LineFound,
     /// A crossroad comes into view (one that was not already in view when the command began).
     Crossroad,
+    /// The crossroad in view has left the view (its branches pass the footprint's near edge)
+    /// and the body has walked this much further forward, m.
+    CrossroadPassed(f64),
 }
 
 /// The kind of a command in the course file.
@@ -132,8 +135,21 @@ impl QueuedCommand {
 /// (SPEC §3), but a junction's branches enter the view later than its centre does (on a
 /// curve, or a tee's side branch): measured against the simulator's ground truth on generated
 /// courses and the seed's, 0.35 m walked the body 0.1–0.2 m past the node, 0.25 m ends it
-/// within the judge's 0.15 m. The seed does not say how the approach is done.
+/// within the judge's 0.15 m more often. (Walking on until the branches leave the view at the
+/// footprint's near edge was tried: the tracker turns onto a branch of a tee approached up its
+/// stem, and walking straight instead leaves a curved approach's tape.) The seed does not say
+/// how the approach is done.
 pub const CROSSROAD_APPROACH_M: f64 = 0.25;
+
+/// At a crossroad that is the goal, where the body must end on the node, the approach goes on
+/// straight ahead until the crossroad has left the view — its branches pass the footprint's
+/// near edge, 0.18 m ahead of the body centre (SPEC §3) — and then this much further, m: a mark
+/// that does not depend on where the branches first came into view. (Straight ahead, not along
+/// the line: a tracker turns onto a branch of a tee approached up its stem.)
+pub const GOAL_CROSSROAD_EXIT_M: f64 = 0.16;
+
+/// That approach is bounded by this distance, m (the view's depth, 0.48 m, and a little).
+pub const GOAL_APPROACH_MAX_M: f64 = 0.6;
 
 /// At a dead end the line is lost when its end leaves the camera's view at the footprint's
 /// near edge, 0.18 m ahead of the body centre (SPEC §3): walked blind onto the node, m.

@@ -5,6 +5,8 @@
 use std::f64::consts::{FRAC_PI_2, PI};
 use std::sync::Arc;
 
+use hexapod_nav::transfer::{CROSSROAD_APPROACH_M, GOAL_CROSSROAD_EXIT_M, LINE_END_APPROACH_M};
+
 use hexapod_kinematics::GaitCommand;
 use hexapod_kinematics::nalgebra::Vector2;
 use hexapod_nav::mission::{
@@ -656,10 +658,19 @@ fn default_queues_follow_the_line_to_what_the_end_node_shows() {
     assert_eq!(q.len(), 3);
     assert_eq!(q[1].action, MotionAction::FollowLine);
     assert_eq!(q[1].until, Some(StopCriterion::Crossroad));
-    assert_eq!(q[2].until, Some(StopCriterion::DistanceM(0.35)));
+    assert_eq!(
+        q[2].until,
+        Some(StopCriterion::DistanceM(CROSSROAD_APPROACH_M))
+    );
     // G: 3 → 14, a dead end: follow until the line ends.
     let q = queue_of(&mut tm, traversal(&c, "G", 3, 14), PI);
     assert_eq!(q[1].until, Some(StopCriterion::LineLost));
+    // … then onto the node, whose line's end left the view at the footprint's near edge.
+    assert_eq!(q[2].action, MotionAction::WalkBlind);
+    assert_eq!(
+        q[2].until,
+        Some(StopCriterion::DistanceM(LINE_END_APPROACH_M))
+    );
     // C: 1 → 3, two tapes meet in line at 3: follow the edge's length.
     let q = queue_of(&mut tm, traversal(&c, "C", 1, 3), PI);
     assert_eq!(q[1].until, Some(StopCriterion::DistanceM(2.3)));
@@ -854,14 +865,17 @@ fn run_mission(
     panic!("the mission did not end within {max_ticks} ticks");
 }
 
+/// The scripted views show the line straight ahead all the way: the body never turns through
+/// the tapes' bends, so bend matching (which would rightly take that for another line) is off.
+fn scripted() -> MissionConfig {
+    MissionConfig {
+        bend_matching: false,
+        ..MissionConfig::default()
+    }
+}
+
 fn test_mission(goals: Vec<Goal>) -> Mission {
-    Mission::new(
-        Arc::new(Course::test_course()),
-        0,
-        goals,
-        MissionConfig::default(),
-    )
-    .unwrap()
+    Mission::new(Arc::new(Course::test_course()), 0, goals, scripted()).unwrap()
 }
 
 /// Route 0 → 3 on the test course: a (1.99 m, to the tee 1), then b (2.39 m, to the goal 3,
@@ -883,8 +897,11 @@ fn mission_reaches_its_goal_by_crossroad_and_distance() {
     assert_eq!(status, MissionStatus::Finished);
     assert_eq!(m.localization().node(), m.course().node_index(3).unwrap());
     assert_eq!((m.relocalizations(), m.replans()), (0, 0));
-    // Seen at 1.54 m + 0.15 s of confirmation (0.03 m), 0.35 m of approach, then 2.39 m.
-    assert!((s - (1.54 + 0.03 + 0.35 + 2.39)).abs() < 0.03, "{s}");
+    // Seen at 1.54 m + 0.15 s of confirmation (0.03 m), the approach, then 2.39 m.
+    assert!(
+        (s - (1.54 + 0.03 + CROSSROAD_APPROACH_M + 2.39)).abs() < 0.03,
+        "{s}"
+    );
 }
 
 /// The tee's branches come and go from the view while the robot crosses it: a crossroad seen
@@ -906,7 +923,10 @@ fn a_flickering_crossroad_is_one_sighting() {
     );
     assert_eq!(status, MissionStatus::Finished);
     assert_eq!((m.relocalizations(), m.replans()), (0, 0));
-    assert!((s - (1.54 + 0.03 + 0.35 + 2.39)).abs() < 0.03, "{s}");
+    assert!(
+        (s - (1.54 + 0.03 + CROSSROAD_APPROACH_M + 2.39)).abs() < 0.03,
+        "{s}"
+    );
 }
 
 /// On the seed course the crossroads 6 and 7 are 0.8 m apart (edge M, 0.884 m of tape). Leaving
@@ -916,7 +936,7 @@ fn a_flickering_crossroad_is_one_sighting() {
 #[test]
 fn the_crossroad_just_left_seen_again_is_not_the_next_one() {
     let course = Arc::new(Course::seed());
-    let mut m = Mission::new(course, 6, vec![Goal::Node(7)], MissionConfig::default()).unwrap();
+    let mut m = Mission::new(course, 6, vec![Goal::Node(7)], scripted()).unwrap();
     assert_eq!(m.course().edges[m.route().unwrap().edges[0].edge].name, "M");
     // 6's branches: out of view for the first 0.3 s, then in view for 0.4 s (a few cm).
     let mut tick = 0;
@@ -934,8 +954,9 @@ fn the_crossroad_just_left_seen_again_is_not_the_next_one() {
     );
     assert_eq!(status, MissionStatus::Finished);
     assert_eq!((m.relocalizations(), m.replans()), (0, 0));
-    // 7 seen at 0.434 m, 0.15 s of confirmation (0.03 m), then 0.35 m of approach.
-    assert!((s - (0.434 + 0.03 + 0.35)).abs() < 0.03, "{s}");
+    // 7, the goal, seen from 0.434 m until the body is on it, 0.884 m: the approach goes on
+    // until the crossroad has left the view, then the goal's exit distance.
+    assert!((s - (0.884 + GOAL_CROSSROAD_EXIT_M)).abs() < 0.03, "{s}");
 }
 
 /// Stopped on the line X at the dead end 13 of the seed course, the line in view fixes the
@@ -983,7 +1004,7 @@ fn the_line_in_view_at_a_node_fixes_the_heading() {
 #[test]
 fn wrong_branch_relocalizes_and_replans() {
     let mut m = test_mission(vec![Goal::Node(3)]);
-    let at_tee = 1.54 + 0.03 + 0.35;
+    let at_tee = 1.54 + 0.03 + CROSSROAD_APPROACH_M;
     let (status, s) = run_mission(
         &mut m,
         |s| {
@@ -1008,6 +1029,65 @@ fn wrong_branch_relocalizes_and_replans() {
     assert_eq!(c.edges[m.route().unwrap().edges[0].edge].name, "c");
     // 2.7 m on e to the cross, then c (2.29 m, the goal by distance).
     assert!(s > at_tee + 2.7 + 2.0, "{s}");
+}
+
+/// Edge a of the test course, walked with the body turning through its quarter-turn corner
+/// (the gait's rotation `rotation_scale` of the body's) and the gait's distance 12 % short of
+/// the body's: the largest error of the estimate along the tape over the last 0.35 m before
+/// the tee 1 (m).
+fn along_tape_error(cfg: MissionConfig, rotation_scale: f64) -> f64 {
+    let course = Course::test_course();
+    let mut m = Mission::new(Arc::new(Course::test_course()), 0, vec![Goal::Node(3)], cfg).unwrap();
+    let route = m.route().unwrap().clone();
+    let a = course.edges[route.edges[0].edge].tape.clone().unwrap();
+    let a_len = a.length();
+    let heading = |s: f64| {
+        let d = a.direction_at(s.min(a_len));
+        d.y.atan2(d.x)
+    };
+    let mut g = GaitCommand::STOP;
+    let (mut s, mut worst) = (0.0f64, 0.0f64);
+    for _ in 0..20_000 {
+        let (moved, rotated) = odometry(&g);
+        let turn = hexapod_nav::course::wrap_angle(heading(s + moved.x) - heading(s));
+        s += moved.x;
+        let p = Perception {
+            line: on_line(),
+            crossroad: false,
+            moved: moved * 0.88,
+            turned_rad: rotated + rotation_scale * turn,
+            line_end: None,
+        };
+        g = m.step(&p, DT).gait;
+        if s > a_len - 0.35 && s < a_len - 0.15 {
+            let (est, _) = a.project(&m.localization().position());
+            worst = worst.max((est - s).abs());
+        }
+        if s >= a_len - 0.15 {
+            return worst;
+        }
+    }
+    panic!("the walk did not reach the end of edge a");
+}
+
+/// The leg odometry 12 % short: after the corner, bend matching puts the estimate where the
+/// body is, whether the gait's rotation is the body's, half of it or 1.6 times it; without it
+/// the estimate lags by the odometry's error.
+#[test]
+fn bend_matching_fixes_the_distance_along_the_tape() {
+    let errors: Vec<f64> = [1.0, 0.5, 1.6]
+        .iter()
+        .map(|&k| along_tape_error(MissionConfig::default(), k))
+        .collect();
+    let off = along_tape_error(scripted(), 1.0);
+    // The corner's middle is 0.99 m along a (0.6 m straight, then half its 0.785 m arc), and
+    // the error is measured up to 1.84 m: from the fix on, only the odometry's 12 % of the
+    // 0.85 m since, 0.10 m; without the fix 12 % of all 1.84 m, 0.22 m.
+    for (e, k) in errors.iter().zip([1.0, 0.5, 1.6]) {
+        assert!(*e < 0.105, "rotation × {k}: {e} m along the tape");
+    }
+    assert!(off > 0.2, "without bend matching: {off} m");
+    assert!(off > 0.15, "without bend matching: {off} m");
 }
 
 /// Following a curved line, the gait's rotation falls short of the body's (feet slip in
@@ -1061,13 +1141,13 @@ fn under_rotating_walk(cfg: MissionConfig) -> (f64, u32, MissionStatus) {
 /// estimate up to 8 cm behind on a 0.5 m radius, 0.28 rad at most.
 #[test]
 fn dead_reckoning_follows_the_tape_when_the_gait_under_rotates() {
-    let (worst, relocalizations, status) = under_rotating_walk(MissionConfig::default());
+    let (worst, relocalizations, status) = under_rotating_walk(scripted());
     assert_eq!(status, MissionStatus::Finished);
     assert!(worst < 0.3, "heading off by {worst} rad");
     assert_eq!(relocalizations, 0);
     let (worst_dr, _, _) = under_rotating_walk(MissionConfig {
         tape_heading_tolerance_rad: -1.0,
-        ..MissionConfig::default()
+        ..scripted()
     });
     assert!(worst_dr > 0.8, "gait-only heading off by {worst_dr} rad");
     assert!(worst_dr > 3.0 * worst);

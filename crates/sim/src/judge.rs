@@ -50,6 +50,9 @@ pub struct GoalVerdict {
     /// The edge the body was truly nearest at the claim (its tape, or the straight line of an
     /// off-line edge).
     pub claimed_true_edge: Option<String>,
+    /// How far past the goal the body was at the claim, along its direction of travel, m
+    /// (negative: short of it).
+    pub claimed_past_m: Option<f64>,
     /// Whether the claim is backed by the truth.
     pub reached: bool,
     /// When the body first came within the capture radius (since the previous claim), s: the
@@ -106,6 +109,8 @@ pub struct Judge {
     /// follows, s.
     wrong_now_s: f64,
     wrong_longest_s: f64,
+    /// Where the body was some 0.2 m of walking ago and before that: its direction of travel.
+    trail: [Vector2<f64>; 2],
 }
 
 /// The body is on another line than the believed edge's when that edge's tape is farther than
@@ -154,6 +159,7 @@ impl Judge {
                 claimed_s: None,
                 claimed_distance_m: None,
                 claimed_true_edge: None,
+                claimed_past_m: None,
                 reached: false,
                 true_arrival_s: None,
                 closest_m: f64::INFINITY,
@@ -183,6 +189,7 @@ impl Judge {
             taped: course.edges.iter().map(|e| e.tape.is_some()).collect(),
             wrong_now_s: 0.0,
             wrong_longest_s: 0.0,
+            trail: [Vector2::new(f64::NAN, f64::NAN); 2],
         }
     }
 
@@ -231,6 +238,9 @@ impl Judge {
             return;
         }
         let claimed = claimed.min(self.targets.len());
+        if !(self.trail[1] - p).norm().is_finite() || (self.trail[1] - p).norm() >= 0.2 {
+            self.trail = [self.trail[1], p];
+        }
         // The goal being pursued: its closest approach and first true arrival.
         if let Some(i) = (self.claimed < self.targets.len()).then_some(self.claimed) {
             let d = self.distance(i, &p);
@@ -256,7 +266,13 @@ impl Judge {
                 Target::Unknown => false,
             };
             let edge = self.true_edge(&p).map(str::to_owned);
+            let dir = p - self.trail[0];
+            let past = match &self.targets[i] {
+                Target::Node(q) if dir.norm() > 0.05 => Some((p - q).dot(&dir.normalize())),
+                _ => None,
+            };
             let v = &mut self.verdicts[i];
+            v.claimed_past_m = past;
             v.claimed_s = Some(time_s);
             v.claimed_distance_m = Some(d);
             v.claimed_true_edge = edge;
