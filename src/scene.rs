@@ -317,7 +317,9 @@ mod tests {
     #[test]
     fn the_frustum_ends_where_the_image_corners_see_the_floor() {
         // A camera 0.1 m up, looking straight down: its corners' rays meet the floor at
-        // (corner − centre) / focal × height, by similar triangles.
+        // (corner − centre) / focal × height, by similar triangles. The image's corners are
+        // its outer pixels' outer edges, half a pixel beyond their centres (u = −0.5 and
+        // 99.5, v = −0.5 and 49.5), the principal point at (50, 25).
         let cam = PinholeCamera::looking_down(
             100,
             50,
@@ -328,10 +330,19 @@ mod tests {
         let e = camera_frustum(&cam, 0.0);
         let foot = &e.lines[1].points;
         assert_eq!(foot.len(), 4);
+        // Looking down, image right is body −y and image down is body −x.
+        let mut expected: Vec<(f64, f64)> =
+            [(-0.5, -0.5), (99.5, -0.5), (99.5, 49.5), (-0.5, 49.5)]
+                .iter()
+                .map(|&(u, v): &(f64, f64)| (-(v - 25.0) / 200.0 * 0.1, -(u - 50.0) / 200.0 * 0.1))
+                .collect();
         for q in foot {
             assert!(q.z.abs() < 1e-12);
-            assert!((q.x.abs() - 25.0 / 200.0 * 0.1).abs() < 1e-9, "{q:?}");
-            assert!((q.y.abs() - 50.0 / 200.0 * 0.1).abs() < 1e-9, "{q:?}");
+            let k = expected
+                .iter()
+                .position(|&(x, y)| (q.x - x).abs() < 1e-9 && (q.y - y).abs() < 1e-9)
+                .unwrap_or_else(|| panic!("{q:?} is no corner of {expected:?}"));
+            expected.remove(k);
         }
         let rays = &e.lines[0].points;
         assert_eq!(rays.len(), 8);
