@@ -1331,8 +1331,14 @@ fn a_small_campaign_is_judged_by_the_truth_reproducible_and_resumable() {
             .map(|l| serde_json::from_str(l).unwrap())
             .collect();
         v.sort_by_key(|r| r["index"].as_u64().unwrap());
+        // The machine's time and the output directory's name are no part of the result.
         for r in &mut v {
             r["wall_time_s"] = 0.0.into();
+            let cmd = r["command"]
+                .as_str()
+                .unwrap()
+                .replace(d.to_str().unwrap(), "DIR");
+            r["command"] = cmd.into();
         }
         v
     };
@@ -1357,9 +1363,13 @@ fn a_small_campaign_is_judged_by_the_truth_reproducible_and_resumable() {
         }
         successes += success as usize;
         // The command names the generated course file, which loads.
-        let cmd = r["command"].as_str().unwrap();
+        let cmd = r["command"]
+            .as_str()
+            .unwrap()
+            .replace("DIR", a.to_str().unwrap());
         let course = cmd.split_whitespace().nth(3).unwrap();
-        assert!(std::path::Path::new(course).exists(), "{cmd}");
+        let text = std::fs::read_to_string(course).unwrap_or_else(|_| panic!("{cmd}"));
+        hexapod_nav::Course::parse(&text, course).unwrap();
     }
     // The floor measured on this seed (3 of 6 when it was set); a regression shows here.
     assert!(
