@@ -94,6 +94,7 @@ fn nav(c: &mut Criterion) {
         moved: Vector2::zeros(),
         turned_rad: 0.0,
         line_end: None,
+        floor_rgb: None,
     };
     // Into the follow along A (12.1 m): every tick is then a line-tracking tick.
     for _ in 0..10 {

@@ -98,7 +98,9 @@ impl Controller {
         goals_input: &[Vector2<f64>],
         crossroad: bool,
         end: Option<Vector2<f64>>,
+        floor_rgb: Option<[f64; 3]>,
     ) {
+        self.view.set_floor(floor_rgb);
         let (projection, height) = (self.projection, self.height);
         self.view.update_with_end(
             goals_input

@@ -46,6 +46,8 @@ struct Seen {
     crossroad: bool,
     /// Where the line ends in view, input px.
     line_end: Option<Vector2<f64>>,
+    /// The floor's colour just ahead.
+    floor_rgb: Option<[f64; 3]>,
     /// When the frame was grabbed, s since the loop's start.
     grabbed_s: f64,
 }
@@ -185,6 +187,7 @@ fn spawn_vision(
                             count: d.goals_input.len().min(8),
                             crossroad: d.crossroad(),
                             line_end: d.line_ends_input.first().copied(),
+                            floor_rgb: d.floor_rgb,
                             grabbed_s,
                         };
                         if let Ok(mut s) = slot.lock() {
@@ -320,7 +323,12 @@ pub fn run_serial(mut o: SerialOptions, stop: Arc<AtomicBool>) -> Result<SerialS
             Some(c) => {
                 let seen = slot.lock().ok().and_then(|mut s| s.take());
                 if let Some(seen) = seen {
-                    c.see(&seen.goals[..seen.count], seen.crossroad, seen.line_end);
+                    c.see(
+                        &seen.goals[..seen.count],
+                        seen.crossroad,
+                        seen.line_end,
+                        seen.floor_rgb,
+                    );
                     used_grab = Some(seen.grabbed_s);
                 }
                 let (out, g) = c.step(dt)?;

@@ -174,6 +174,9 @@ pub struct Seen {
     pub crossroad: bool,
     /// Where the line ends in view (a dead end), image px.
     pub line_end_px: Option<[f64; 2]>,
+    /// The floor's colour just ahead (mean RGB, 0–255).
+    #[serde(default)]
+    pub floor_rgb: Option<[f64; 3]>,
 }
 
 /// One record from the loop. Records travel by value through the bounded channel: boxing the

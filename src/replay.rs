@@ -126,6 +126,7 @@ pub fn replay(path: &Path) -> Result<Replay> {
                 &goals,
                 s.crossroad,
                 s.line_end_px.map(|p| Vector2::new(p[0], p[1])),
+                s.floor_rgb,
             );
         }
         let (out, g) = c.step(dt)?;

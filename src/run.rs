@@ -346,7 +346,12 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
             frames_with_line += !d.no_line() as u64;
             let count = d.goals_input.len().min(mcap_log::MAX_GOALS);
             let line_end = d.line_ends_input.first().copied();
-            controller.see(&d.goals_input[..count], d.crossroad(), line_end);
+            controller.see(
+                &d.goals_input[..count],
+                d.crossroad(),
+                line_end,
+                d.floor_rgb,
+            );
             let mut image_px = [[0.0; 2]; mcap_log::MAX_GOALS];
             for (dst, g) in image_px.iter_mut().zip(&d.goals_input) {
                 *dst = [g.x, g.y];
@@ -356,6 +361,7 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
                 image_px,
                 crossroad: d.crossroad(),
                 line_end_px: line_end.map(|e| [e.x, e.y]),
+                floor_rgb: d.floor_rgb,
             });
             if let Some(l) = &mut logger {
                 l.log_image(&frame);

@@ -1131,12 +1131,11 @@ fn soak_an_hour_of_walking_round_the_loop() {
     let f = |k: &str| s[k].as_f64().unwrap();
     assert_eq!(s["outcome"], "time limit reached", "{s}");
     assert!(f("sim_time_s") >= 3599.9, "{s}");
-    // The mission went on claiming goals all hour. Judged by the ground truth, fewer are
-    // reached: the loop's two goals sit on lines with no crossroad to fix them, so dead
-    // reckoning drifts over the hour (26 of 45 claims true when this was set). The claims'
-    // count is the soak's check that the robot kept walking; the truth's figure is reported.
-    assert!(f("goals_claimed") >= 40.0, "{s}");
-    assert!(f("goals_reached") >= 20.0, "{s}");
+    // Judged by the ground truth: the loop's two goals sit on lines with no crossroad to fix
+    // them, and the estimate along the tape is fixed at each corner by bend matching (45 of 51
+    // claims true when this was set; the others 0.2–0.5 m off).
+    assert!(f("goals_claimed") >= 45.0, "{s}");
+    assert!(f("goals_reached") >= 40.0, "{s}");
     assert_eq!(s["deadline_misses"], 0);
     // Still following the tape at the end: within the hour's own swing of the body about it
     // (the tracker weaves; 0.10 m at most over the hour here), not lost beside it.

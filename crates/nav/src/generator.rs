@@ -8,7 +8,7 @@
 //! - goals sit on lines: nodes inserted in the middle of straight stretches of tape, where
 //!   nothing is seen and the goal is reached by the estimate along the tape;
 //! - the start is such a node too, the robot placed on the line facing along it;
-//! - an off-line edge joins two dead ends a short walk apart, walked blind;
+//! - an off-line edge joins two dead ends 1–2 m apart, walked blind;
 //! - the floor is white with grey and brown regions;
 //! - no terrain: ramps, steps and humps only exist in the rapier model, and a generated course
 //!   runs on both.
@@ -420,7 +420,10 @@ pub fn generate(seed: u64, cfg: &GeneratorConfig) -> Result<CourseConfig, Genera
             reverse_commands: Vec::new(),
         });
     }
-    // One off-line edge: two dead ends 1–3 m apart that no tape joins directly, walked blind.
+    // One off-line edge: two dead ends that no tape joins directly, walked blind, at most
+    // 2 m apart: the seed's off-line edges are 0.5–1.3 m long, and a longer blind walk drifts
+    // off by more than the line seek's reach (the feet slip). The grid's spacing makes them at
+    // least 1.5 m apart here.
     let dead: Vec<usize> = (0..nodes.len())
         .filter(|&i| nodes[i].kind == NodeKind::DeadEnd)
         .collect();
@@ -428,7 +431,7 @@ pub fn generate(seed: u64, cfg: &GeneratorConfig) -> Result<CourseConfig, Genera
     for (x, &a) in dead.iter().enumerate() {
         for &b in &dead[x + 1..] {
             let d = dist(&nodes[a], &nodes[b]);
-            if (1.0..=3.0).contains(&d) {
+            if (BLIND_EDGE_M[0]..=BLIND_EDGE_M[1]).contains(&d) {
                 pairs.push((a, b, d));
             }
         }
@@ -499,6 +502,9 @@ pub fn generate(seed: u64, cfg: &GeneratorConfig) -> Result<CourseConfig, Genera
     })?;
     Ok(course)
 }
+
+/// How far apart the two dead ends of a generated off-line edge are, m.
+pub const BLIND_EDGE_M: [f64; 2] = [1.0, 2.0];
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum CutKind {

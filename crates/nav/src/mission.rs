@@ -22,7 +22,7 @@ use hexapod_kinematics::nalgebra::Vector2;
 use thiserror::Error;
 
 use crate::astar::{Graph, PlanError, Route};
-use crate::course::{Bend, Course, EdgeKind, Traversal, wrap_angle};
+use crate::course::{Bend, Course, EdgeKind, Material, Traversal, wrap_angle};
 use crate::motion::{
     Debounce, MotionAction, MotionCommand, MotionConfig, MotionFailure, MotionManager, MotionStatus,
 };
@@ -474,8 +474,6 @@ pub const BEND_MIN_TURN_RAD: f64 = 0.5;
 const BEND_SEEN_FRACTION: f64 = 0.3;
 /// … and as missed when it turned less than this fraction.
 const BEND_MISSED_FRACTION: f64 = 0.1;
-/// A bend is turned through once the body has gone this far straight on after it, m.
-const BEND_SETTLE_M: f64 = 0.15;
 /// A bend's middle is looked for within this distance of the estimate, m, …
 const BEND_WINDOW_M: f64 = 0.3;
 /// … plus this fraction of the distance walked since the last fix (the odometry's error
@@ -505,8 +503,6 @@ struct TapeTrack {
     bend: usize,
     bend_turn: f64,
     bend_moment: f64,
-    /// Where (along the estimate) the body last turned at a bend's rate.
-    bend_last: f64,
 }
 
 /// A line in view fixes the heading only with a chord at least this long, m …
@@ -655,8 +651,8 @@ impl Localization {
                     return;
                 }
                 let mut s = (k.s + forward_m).max(0.0);
-                let (mut bend, mut bend_turn, mut bend_moment, mut bend_last) =
-                    (k.bend, k.bend_turn, k.bend_moment, k.bend_last);
+                let (mut bend, mut bend_turn, mut bend_moment) =
+                    (k.bend, k.bend_turn, k.bend_moment);
                 let mut discrepancy = k.discrepancy;
                 // Bend matching: while the estimate is within a bend's window, the body's
                 // turning in the bend's direction is summed, and its centroid along the
@@ -667,29 +663,30 @@ impl Localization {
                 let window = BEND_WINDOW_M + BEND_WINDOW_FRACTION * self.since_fix_m;
                 if let Some((start, end, mid, turn)) = bend_at(bend) {
                     if s >= start - window {
-                        let w = (turned_rad * turn.signum()).max(0.0);
+                        // Signed: the tracker's weaving left and right cancels.
+                        let w = turned_rad * turn.signum();
                         bend_turn += w;
                         bend_moment += w * s;
-                        // Where the body last turned at a bend's rate (a fifth of it or more).
-                        if w > 0.2 * turn.abs() / (end - start).max(1e-3) * forward_m.abs() {
-                            bend_last = s;
-                        }
                     }
-                    // The window closes where the body has turned through the bend and gone
-                    // straight on for a while, or at its far end.
-                    let turned_through = bend_turn >= BEND_SEEN_FRACTION * turn.abs()
-                        && s > bend_last + BEND_SETTLE_M
-                        && s > start - window + (end - start);
-                    if turned_through || s > end + window {
-                        if bend_turn >= BEND_SEEN_FRACTION * turn.abs() {
-                            let centroid = bend_moment / bend_turn;
+                    // The window closes its width past the bend's end, or short of the next
+                    // bend's window.
+                    let close = bend_at(bend + 1)
+                        .map_or(f64::INFINITY, |(next, _, _, _)| next - window - 0.05)
+                        .min(end + window);
+                    // Bends too near each other for their windows: no contradiction from one.
+                    let crowded = close < end;
+                    if s > close {
+                        let centroid = bend_moment / bend_turn.max(1e-9);
+                        if bend_turn >= BEND_SEEN_FRACTION * turn.abs()
+                            && (mid - centroid).abs() <= window + 0.1
+                        {
                             fix = Some(BendFix {
                                 shift_m: mid - centroid,
                                 at_m: s + (mid - centroid),
                             });
                             s += mid - centroid;
                             discrepancy = 0.0;
-                        } else if bend_turn < BEND_MISSED_FRACTION * turn.abs() {
+                        } else if !crowded && bend_turn < BEND_MISSED_FRACTION * turn.abs() {
                             // The window passed without the body turning through the bend:
                             // it is not on this tape (another branch, or a line that goes on
                             // straight where the map bends).
@@ -704,7 +701,6 @@ impl Localization {
                         bend += 1;
                         bend_turn = 0.0;
                         bend_moment = 0.0;
-                        bend_last = f64::NEG_INFINITY;
                     }
                 }
                 let (_, h) = heading_at(s);
@@ -720,7 +716,6 @@ impl Localization {
                     bend,
                     bend_turn,
                     bend_moment,
-                    bend_last,
                     ..k
                 }
             }
@@ -741,7 +736,6 @@ impl Localization {
                     bend,
                     bend_turn: 0.0,
                     bend_moment: 0.0,
-                    bend_last: f64::NEG_INFINITY,
                 }
             }
         };
@@ -930,7 +924,83 @@ pub struct MissionConfig {
     /// Fix the distance along a followed tape where the body turns through the tape's bends
     /// (and take a bend it does not turn through for a contradiction).
     pub bend_matching: bool,
+    /// The floor materials' colours as the camera sees them (None: the floor is not used as
+    /// a cue).
+    pub floor_colours: Option<FloorColours>,
 }
+
+/// The floor materials' colours, mean RGB 0–255, up to an overall gain (the lighting), which
+/// the mission measures at the start on the floor the map has there.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FloorColours {
+    pub white: [f64; 3],
+    pub grey: [f64; 3],
+    pub brown: [f64; 3],
+}
+
+impl Default for FloorColours {
+    /// The simulated camera's (`hexapod_sim::RenderOptions`' defaults); a real floor's come
+    /// from a calibration frame of each.
+    fn default() -> Self {
+        FloorColours {
+            white: [225.0, 224.0, 218.0],
+            grey: [138.0, 138.0, 136.0],
+            brown: [152.0, 102.0, 62.0],
+        }
+    }
+}
+
+impl FloorColours {
+    fn of(&self, m: Material) -> [f64; 3] {
+        match m {
+            Material::White => self.white,
+            Material::Grey => self.grey,
+            Material::Brown => self.brown,
+        }
+    }
+
+    /// The material nearest a colour (already divided by the gain), when the nearest is at
+    /// most half as far as the next.
+    fn classify(&self, c: [f64; 3]) -> Option<Material> {
+        let d = |m: Material| {
+            let n = self.of(m);
+            ((c[0] - n[0]).powi(2) + (c[1] - n[1]).powi(2) + (c[2] - n[2]).powi(2)).sqrt()
+        };
+        let mut all = [Material::White, Material::Grey, Material::Brown].map(|m| (d(m), m));
+        all.sort_by(|a, b| a.0.total_cmp(&b.0));
+        (all[0].0 <= 0.5 * all[1].0).then_some(all[0].1)
+    }
+}
+
+fn luma(c: [f64; 3]) -> f64 {
+    0.299 * c[0] + 0.587 * c[1] + 0.114 * c[2]
+}
+
+/// The floor seen ahead against the map's: the lighting's gain measured at the start, then a
+/// material seen that the map has nowhere near where the estimate puts the camera's view, for
+/// [`FLOOR_CONTRADICTION_S`], is a contradiction.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct FloorCheck {
+    /// Σ luminance seen and Σ the map's material's, over the calibration's frames.
+    seen_sum: f64,
+    map_sum: f64,
+    samples: u32,
+    gain: Option<f64>,
+    /// How long the contradiction has lasted, s.
+    against_s: f64,
+}
+
+/// Where the frame's bottom third sees the floor, m ahead of the body centre (the camera's
+/// footprint starts 0.18 m ahead, SPEC §3).
+const FLOOR_AHEAD_M: f64 = 0.22;
+/// Calibration frames at the start.
+const FLOOR_CALIBRATION_FRAMES: u32 = 10;
+/// A contradiction must last this long, s.
+pub const FLOOR_CONTRADICTION_S: f64 = 1.5;
+/// The map's materials are looked up within this radius of the view's estimated place, m, …
+const FLOOR_RADIUS_M: f64 = 0.25;
+/// … plus this fraction of the distance since the last fix.
+const FLOOR_RADIUS_DRIFT: f64 = 0.15;
 
 impl Default for MissionConfig {
     fn default() -> Self {
@@ -943,6 +1013,7 @@ impl Default for MissionConfig {
             initial_heading_rad: None,
             max_cascade: 16,
             bend_matching: true,
+            floor_colours: Some(FloorColours::default()),
         }
     }
 }
@@ -1027,6 +1098,50 @@ pub struct Mission {
     /// the map has that was not seen, a tape whose turning the body did not follow): no goal
     /// is claimed on such a place.
     unconfirmed: Option<String>,
+    floor: FloorCheck,
+    rotation: RotationScale,
+}
+
+/// The turn on the spot's measured error: the ratio of the body's true turn to the gait's, as
+/// the line seen after a turn at a node shows it. Feet slip when the robot turns on the spot
+/// (more or less than planned, by up to half on some floors), and a turn that falls short or
+/// overshoots by a quarter lands on another branch. After each turn of at least
+/// [`ROTATION_MIN_TURN_RAD`], the first frame with the line (a chord of 0.1 m or more on a
+/// straight stretch of the departing tape) gives the body's true heading: the tape's less the
+/// line's angle in the image.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RotationScale {
+    real_rad: f64,
+    gait_rad: f64,
+    /// The gait's rotation of the turn in progress, and of the last finished turn while its
+    /// measurement is pending.
+    turning_rad: f64,
+    pending: Option<f64>,
+}
+
+/// Turns smaller than this are not measured, rad.
+pub const ROTATION_MIN_TURN_RAD: f64 = 0.5;
+/// A turn's error larger than this is another branch in view, not a measurement, rad.
+const ROTATION_MAX_ERROR_RAD: f64 = 0.6;
+/// The prior: this much turning at scale 1, rad.
+const ROTATION_PRIOR_RAD: f64 = 2.0;
+
+impl Default for RotationScale {
+    fn default() -> Self {
+        RotationScale {
+            real_rad: ROTATION_PRIOR_RAD,
+            gait_rad: ROTATION_PRIOR_RAD,
+            turning_rad: 0.0,
+            pending: None,
+        }
+    }
+}
+
+impl RotationScale {
+    /// The scale applied to the gait's rotation while turning on the spot.
+    pub fn scale(&self) -> f64 {
+        (self.real_rad / self.gait_rad).clamp(0.5, 2.0)
+    }
 }
 
 /// The leg odometry's measured error: the ratio of the map's distance to the gait's dead
@@ -1169,6 +1284,8 @@ impl Mission {
             stopped: None,
             odometry: OdometryScale::default(),
             unconfirmed: None,
+            floor: FloorCheck::default(),
+            rotation: RotationScale::default(),
         })
     }
 
@@ -1176,6 +1293,117 @@ impl Mission {
     /// is not.
     pub fn unconfirmed(&self) -> Option<&str> {
         self.unconfirmed.as_deref()
+    }
+
+    /// The turn on the spot's scale as measured so far.
+    pub fn rotation(&self) -> &RotationScale {
+        &self.rotation
+    }
+
+    /// After a turn at a node, the first frame of the departing tape's line: the body's true
+    /// heading against the estimate measures the turn (see [`RotationScale`]).
+    fn measure_turn(&mut self, p: &Perception) {
+        let Some(raw) = self.rotation.pending else {
+            return;
+        };
+        let (Some(t), Some(line)) = (self.traversal, p.line) else {
+            return;
+        };
+        if !self.motion.is_following() {
+            return;
+        }
+        self.rotation.pending = None;
+        let chord = line.far - line.near;
+        let c = &self.course;
+        // No bend within the first 0.6 m of the departing tape (the bends as the localization
+        // keeps them: no allocation here).
+        let straight = c
+            .edges
+            .get(t.edge)
+            .and_then(|e| e.tape.as_ref())
+            .is_some_and(|tape| {
+                let len = tape.length();
+                let forward = t.is_forward(c);
+                self.localization.bends.get(t.edge).is_none_or(|bends| {
+                    bends.iter().all(|b| {
+                        let start = if forward { b.start_m } else { len - b.end_m };
+                        start > 0.6
+                    })
+                })
+            });
+        if chord.norm() < MIN_CHORD_M || !straight || self.localization.node() != t.from {
+            return;
+        }
+        let Some(h) = c.departure_heading(t.edge, t.from) else {
+            return;
+        };
+        let real = wrap_angle(h - chord.y.atan2(chord.x));
+        let err = wrap_angle(real - self.localization.heading());
+        if err.abs() <= ROTATION_MAX_ERROR_RAD {
+            let turn = self.rotation.scale() * raw + err;
+            if turn * raw > 0.0 {
+                self.rotation.real_rad += turn.abs();
+                self.rotation.gait_rad += raw.abs();
+            }
+        }
+    }
+
+    /// The floor seen against the map (see [`FloorCheck`]): why the place is contradicted,
+    /// once that has lasted [`FLOOR_CONTRADICTION_S`].
+    fn floor_contradiction(&mut self, rgb: Option<[f64; 3]>, dt: f64) -> Option<String> {
+        let colours = self.cfg.floor_colours?;
+        let rgb = rgb?;
+        let loc = &self.localization;
+        let ahead =
+            loc.position() + Vector2::new(loc.heading().cos(), loc.heading().sin()) * FLOOR_AHEAD_M;
+        let radius = FLOOR_RADIUS_M + FLOOR_RADIUS_DRIFT * loc.since_fix_m();
+        // The map's materials near the view: its centre and two rings of eight.
+        let mut near = [false; 3];
+        let index = |m: Material| match m {
+            Material::White => 0,
+            Material::Grey => 1,
+            Material::Brown => 2,
+        };
+        near[index(self.course.material_at(&ahead))] = true;
+        for ring in [0.5, 1.0] {
+            for k in 0..8 {
+                let a = k as f64 * std::f64::consts::FRAC_PI_4;
+                let q = ahead + Vector2::new(a.cos(), a.sin()) * (ring * radius);
+                near[index(self.course.material_at(&q))] = true;
+            }
+        }
+        let f = &mut self.floor;
+        let Some(gain) = f.gain else {
+            // Calibrating: only where the map has one material all round.
+            if near.iter().filter(|v| **v).count() == 1 {
+                let m = self.course.material_at(&ahead);
+                f.seen_sum += luma(rgb);
+                f.map_sum += luma(colours.of(m));
+                f.samples += 1;
+                if f.samples >= FLOOR_CALIBRATION_FRAMES && f.map_sum > 0.0 {
+                    f.gain = Some(f.seen_sum / f.map_sum);
+                }
+            }
+            return None;
+        };
+        let seen = colours.classify(rgb.map(|v| v / gain.max(1e-6)))?;
+        if near[index(seen)] {
+            f.against_s = 0.0;
+            return None;
+        }
+        f.against_s += dt;
+        (f.against_s >= FLOOR_CONTRADICTION_S).then(|| {
+            format!(
+                "the floor ahead is {} where the map has none within {radius:.2} m of the estimate ({:.2}, {:.2}) m",
+                match seen {
+                    Material::White => "white",
+                    Material::Grey => "grey",
+                    Material::Brown => "brown",
+                },
+                ahead.x,
+                ahead.y
+            )
+        })
     }
 
     /// The leg odometry's scale as measured so far.
@@ -1238,12 +1466,28 @@ impl Mission {
         // (dead reckoning, distances along edges) sees the corrected one.
         self.odometry
             .walk(p.moved.x, self.motion.is_following() && p.line.is_some());
+        let turning = matches!(self.motion.command().action, MotionAction::Turn { .. })
+            && !self.motion.is_done();
+        if turning {
+            self.rotation.turning_rad += p.turned_rad;
+        } else if self.rotation.turning_rad != 0.0 {
+            if self.rotation.turning_rad.abs() >= ROTATION_MIN_TURN_RAD {
+                self.rotation.pending = Some(self.rotation.turning_rad);
+            }
+            self.rotation.turning_rad = 0.0;
+        }
         let corrected = Perception {
             moved: p.moved * self.odometry.scale(),
+            turned_rad: if turning {
+                p.turned_rad * self.rotation.scale()
+            } else {
+                p.turned_rad
+            },
             ..*p
         };
         let p = &corrected;
         self.localization.dead_reckon(p);
+        self.measure_turn(p);
         match self.traversal {
             Some(t) if self.motion.is_following() && p.line.is_some() && !self.approaching => {
                 let was_off = self.localization.off_tape;
@@ -1282,6 +1526,9 @@ impl Mission {
                 self.localization.track = None;
                 self.localization.bend_shift = None;
             }
+        }
+        if let Some(why) = self.floor_contradiction(p.floor_rgb, dt) {
+            return self.stop(MissionFailure::Lost(why));
         }
         // Localization: a crossroad seen while following the line.
         let expected = self.traversal.filter(|_| {

@@ -49,6 +49,8 @@ pub struct Perception {
     pub turned_rad: f64,
     /// Where the line ends in view (a dead end), body frame, m.
     pub line_end: Option<Vector2<f64>>,
+    /// The floor's colour just ahead of the body (mean RGB, 0–255), where the camera saw floor.
+    pub floor_rgb: Option<[f64; 3]>,
 }
 
 /// What the motion layer is asked to do.
@@ -308,6 +310,11 @@ impl MotionManager {
     }
 
     /// Whether the robot is following the line right now (not searching, not blind).
+    /// The command has ended (done or failed).
+    pub fn is_done(&self) -> bool {
+        matches!(self.phase, Phase::Finished(_))
+    }
+
     pub fn is_following(&self) -> bool {
         self.command.action == MotionAction::FollowLine && self.phase == Phase::Active
     }

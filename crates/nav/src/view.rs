@@ -21,6 +21,8 @@ pub struct LineView {
     trail: Vec<Vector2<f64>>,
     /// Frames in a row whose goal points did not continue the trail.
     trail_misses: u32,
+    /// The floor's colour in the last frame.
+    floor_rgb: Option<[f64; 3]>,
 }
 
 /// A new near point is added to the trail once it is this far from the newest one, m.
@@ -171,6 +173,11 @@ impl LineView {
 
     /// The mission's perception: near point P1 = the goal nearest the robot, far point P2 = of
     /// the others the one most nearly straight ahead (the same point when only one is seen).
+    /// The floor's colour the last frame saw just ahead (see `hexapod_vision::floor_colour`).
+    pub fn set_floor(&mut self, rgb: Option<[f64; 3]>) {
+        self.floor_rgb = rgb.filter(|c| c.iter().all(|v| v.is_finite()));
+    }
+
     pub fn perception(&self, moved: Vector2<f64>, turned: f64) -> Perception {
         self.perception_aimed(moved, turned, 0.0)
     }
@@ -209,6 +216,7 @@ impl LineView {
         };
         Perception {
             line_end: line.and(self.end),
+            floor_rgb: self.floor_rgb,
             line,
             crossroad: self.crossroad,
             moved,

@@ -49,6 +49,7 @@ fn perception(line: Option<LinePoints>, crossroad: bool, g: &GaitCommand) -> Per
         moved,
         turned_rad,
         line_end: None,
+        floor_rgb: None,
     }
 }
 
@@ -851,6 +852,7 @@ fn run_mission(
             moved,
             turned_rad: turned + v.extra_turn * moved.x,
             line_end: None,
+            floor_rgb: None,
         };
         let out = mission.step(&p, DT);
         g = out.gait;
@@ -1057,6 +1059,7 @@ fn along_tape_error(cfg: MissionConfig, rotation_scale: f64) -> f64 {
             moved: moved * 0.88,
             turned_rad: rotated + rotation_scale * turn,
             line_end: None,
+            floor_rgb: None,
         };
         g = m.step(&p, DT).gait;
         if s > a_len - 0.35 && s < a_len - 0.15 {
@@ -1117,6 +1120,7 @@ fn under_rotating_walk(cfg: MissionConfig) -> (f64, u32, MissionStatus) {
             // The gait's own turns in place, and 40 % of the line's bending.
             turned_rad: rotated + 0.4 * turn,
             line_end: None,
+            floor_rgb: None,
         };
         let out = m.step(&p, DT);
         g = out.gait;
@@ -1283,4 +1287,40 @@ fn leaving_a_junction_the_far_point_leans_away_from_the_neighbouring_branch() {
         aims[0]
     );
     assert_eq!(*aims.last().unwrap(), 0.0, "beyond the junction");
+}
+
+/// The floor seen against the map: at the start of the test course the camera sees the white
+/// hall (the gain is measured there, under a dim light); a brown floor, which the test course
+/// has nowhere, is a contradiction once it has lasted 1.5 s: the mission stops, lost, and
+/// claims nothing. The hall's white under the same light never is.
+#[test]
+fn a_floor_the_map_has_nowhere_near_stops_the_mission_lost() {
+    let dim = |c: [f64; 3]| c.map(|v| 0.8 * v);
+    let white = dim([225.0, 224.0, 218.0]);
+    let brown = dim([152.0, 102.0, 62.0]);
+    let run = |later: [f64; 3]| {
+        let mut m = test_mission(vec![Goal::Node(3)]);
+        let mut g = GaitCommand::STOP;
+        for tick in 0..200 {
+            let p = Perception {
+                floor_rgb: Some(if tick < 40 { white } else { later }),
+                ..perception(on_line(), false, &g)
+            };
+            let out = m.step(&p, DT);
+            g = out.gait;
+            if let MissionStatus::Stopped(f) = out.status {
+                return Some((tick, f));
+            }
+        }
+        None
+    };
+    match run(brown) {
+        Some((tick, MissionFailure::Lost(why))) => {
+            assert!(why.contains("brown"), "{why}");
+            // 1.5 s of contradiction at 50 Hz after the 40 white ticks.
+            assert!((40 + 74..=40 + 76).contains(&tick), "{tick}");
+        }
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(run(white), None);
 }

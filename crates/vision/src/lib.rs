@@ -92,6 +92,9 @@ pub struct Detection {
     /// same in input-frame px.
     pub line_ends: Vec<Vector2<f64>>,
     pub line_ends_input: Vec<Vector2<f64>>,
+    /// The floor's colour just ahead (the frame's bottom third, the tape left out): mean RGB,
+    /// 0–255; `None` where too little of it is floor. See [`floor_colour`].
+    pub floor_rgb: Option<[f64; 3]>,
 }
 
 impl Detection {
@@ -105,6 +108,58 @@ impl Detection {
         self.goals.len() > 2
     }
 }
+
+/// The floor's colour in the bottom third of a packed RGB frame (the floor nearest the body):
+/// the mean of every other pixel of every other row there whose luminance is at least 60 % of
+/// the band's 95th percentile (which leaves the black tape and its shadow out), or `None`
+/// when fewer than a quarter of them are. A 256-bin histogram on the stack: no allocation.
+pub fn floor_colour(rgb: &[u8], width: usize, height: usize) -> Option<[f64; 3]> {
+    if width == 0 || height < 3 || rgb.len() < 3 * width * height {
+        return None;
+    }
+    let luma = |p: &[u8]| (77 * p[0] as u32 + 150 * p[1] as u32 + 29 * p[2] as u32) >> 8;
+    let rows = (2 * height / 3..height).step_by(2);
+    let mut hist = [0u32; 256];
+    let mut n = 0u32;
+    for y in rows.clone() {
+        for x in (0..width).step_by(2) {
+            let i = 3 * (y * width + x);
+            hist[luma(&rgb[i..i + 3]).min(255) as usize] += 1;
+            n += 1;
+        }
+    }
+    let (mut seen, mut p95) = (0u32, 255u32);
+    for (l, &c) in hist.iter().enumerate() {
+        seen += c;
+        if seen * 20 >= n * 19 {
+            p95 = l as u32;
+            break;
+        }
+    }
+    // A band whose brightest twentieth is this dark is tape (or no light), not floor.
+    if p95 < MIN_FLOOR_LUMA {
+        return None;
+    }
+    let floor = p95 * 3 / 5;
+    let (mut sum, mut k) = ([0u64; 3], 0u32);
+    for y in rows {
+        for x in (0..width).step_by(2) {
+            let i = 3 * (y * width + x);
+            let px = &rgb[i..i + 3];
+            if luma(px) >= floor {
+                for c in 0..3 {
+                    sum[c] += px[c] as u64;
+                }
+                k += 1;
+            }
+        }
+    }
+    (k * 4 >= n && k > 0).then(|| sum.map(|v| v as f64 / k as f64))
+}
+
+/// The darkest floor's luminance the camera can see (the brown carpet under the dimmest light
+/// the simulation draws, 0.7 of its 112), 0–255: the tape is 28.
+pub const MIN_FLOOR_LUMA: u32 = 60;
 
 /// The line detector with its buffers. Each stage's output stays readable after a run.
 #[derive(Debug, Clone, Default)]
@@ -230,6 +285,7 @@ impl Detector {
                 .iter()
                 .map(|g| g * scale + Vector2::repeat(offset)),
         );
+        d.floor_rgb = floor_colour(rgb, width, height);
         Ok(&self.detection)
     }
 

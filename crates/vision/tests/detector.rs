@@ -326,3 +326,41 @@ proptest! {
         }
     }
 }
+
+/// The floor's colour ahead: the mean of the frame's bottom third without the tape, whatever
+/// the tape's share of it; none where the view is nearly all tape.
+#[test]
+fn the_floor_colour_leaves_the_tape_out() {
+    let (w, h) = (176usize, 143usize);
+    let frame = |floor: [u8; 3], tape_cols: std::ops::Range<usize>| {
+        let mut rgb = vec![0u8; 3 * w * h];
+        for y in 0..h {
+            for x in 0..w {
+                let c = if tape_cols.contains(&x) {
+                    [28, 28, 30]
+                } else {
+                    floor
+                };
+                rgb[3 * (y * w + x)..3 * (y * w + x) + 3].copy_from_slice(&c);
+            }
+        }
+        rgb
+    };
+    for floor in [[225u8, 224, 218], [138, 138, 136], [152, 102, 62]] {
+        for tape in [80..96, 40..120] {
+            let c = hexapod_vision::floor_colour(&frame(floor, tape.clone()), w, h).unwrap();
+            for k in 0..3 {
+                assert!(
+                    (c[k] - floor[k] as f64).abs() < 1e-9,
+                    "{c:?} against {floor:?}"
+                );
+            }
+        }
+    }
+    assert_eq!(
+        hexapod_vision::floor_colour(&frame([225, 224, 218], 0..170), w, h),
+        None
+    );
+    // Bad input is no colour, not a panic.
+    assert_eq!(hexapod_vision::floor_colour(&[0u8; 5], w, h), None);
+}
