@@ -45,6 +45,63 @@ pub struct CampaignSpec {
     pub version: String,
 }
 
+impl CampaignSpec {
+    /// A campaign of `runs` on generated courses of the default size, `goals_per_run` goals
+    /// each, on `model` (`thesis`, `rapier` or `both`).
+    pub fn new(runs: usize, seed: u64, model: &str, goals_per_run: usize) -> Result<CampaignSpec> {
+        if !matches!(model, "thesis" | "rapier" | "both") {
+            bail!("model: expected thesis, rapier or both, found `{model}`");
+        }
+        if runs == 0 {
+            bail!("runs: expected at least one run");
+        }
+        Ok(CampaignSpec {
+            runs,
+            seed,
+            model: model.to_owned(),
+            course: GeneratorConfig::default(),
+            goals_per_run,
+            time_per_goal_s: TIME_PER_GOAL_S,
+            version: env!("CARGO_PKG_VERSION").to_owned(),
+        })
+    }
+}
+
+/// Write run `index`'s course file into `dir/courses` (the file its row's command names).
+pub fn write_course(spec: &CampaignSpec, index: usize, dir: &Path) -> Result<()> {
+    let (r, _, text) = RunSpec::new(spec, index)?;
+    let courses = dir.join("courses");
+    std::fs::create_dir_all(&courses)
+        .with_context(|| format!("{}: cannot create", courses.display()))?;
+    let p = courses.join(format!("course-{}.toml", r.course_seed));
+    std::fs::write(&p, text).with_context(|| format!("{}: cannot write", p.display()))
+}
+
+/// The summary of the rows in `dir/runs.jsonl` (the last row of an index counts), written to
+/// `summary.json` and drawn in `success.png`.
+pub fn finish(spec: &CampaignSpec, dir: &Path, wall_time_s: f64) -> Result<CampaignSummary> {
+    let rows_path = dir.join("runs.jsonl");
+    let text = std::fs::read_to_string(&rows_path)
+        .with_context(|| format!("{}: cannot read", rows_path.display()))?;
+    let mut rows: BTreeMap<usize, Row> = BTreeMap::new();
+    for (n, line) in text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+    {
+        let r: Row = serde_json::from_str(line)
+            .with_context(|| format!("{}:{}: not a campaign row", rows_path.display(), n + 1))?;
+        rows.insert(r.index, r);
+    }
+    let rows: Vec<Row> = rows.into_values().collect();
+    let summary = summarize(spec, &rows, wall_time_s);
+    let sp = dir.join("summary.json");
+    std::fs::write(&sp, serde_json::to_string_pretty(&summary)? + "\n")
+        .with_context(|| format!("{}: cannot write", sp.display()))?;
+    chart(&summary, &dir.join("success.png"))?;
+    Ok(summary)
+}
+
 /// One run, drawn from the campaign's seed and its index.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunSpec {
@@ -564,12 +621,9 @@ pub fn campaign(o: &CampaignOptions) -> Result<CampaignSummary> {
     if let Some(e) = first_error {
         return Err(e.context("the campaign"));
     }
-    let rows: Vec<Row> = done.into_values().collect();
-    let summary = summarize(&o.spec, &rows, wall.elapsed().as_secs_f64());
-    let sp = dir.join("summary.json");
-    std::fs::write(&sp, serde_json::to_string_pretty(&summary)? + "\n")
-        .with_context(|| format!("{}: cannot write", sp.display()))?;
-    chart(&summary, &dir.join("success.png"))?;
+    drop(done);
+    drop(rows_file);
+    let summary = finish(&o.spec, dir, wall.elapsed().as_secs_f64())?;
     Ok(summary)
 }
 

@@ -857,18 +857,8 @@ fn run(cli: Cli) -> Result<()> {
             out,
             goals_per_run,
         } => {
-            if runs == 0 {
-                anyhow::bail!("--runs: expected at least one run");
-            }
-            let spec = hexapodd::campaign::CampaignSpec {
-                runs,
-                seed,
-                model,
-                course: hexapod_nav::generator::GeneratorConfig::default(),
-                goals_per_run,
-                time_per_goal_s: hexapodd::campaign::TIME_PER_GOAL_S,
-                version: env!("CARGO_PKG_VERSION").to_owned(),
-            };
+            let spec = hexapodd::campaign::CampaignSpec::new(runs, seed, &model, goals_per_run)
+                .map_err(|e| anyhow::anyhow!("--{e:#}"))?;
             let jobs =
                 jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
             let s = hexapodd::campaign::campaign(&hexapodd::campaign::CampaignOptions {

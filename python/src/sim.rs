@@ -20,6 +20,9 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(mission, m)?)?;
     m.add_function(wrap_pyfunction!(render, m)?)?;
+    m.add_function(wrap_pyfunction!(campaign_spec, m)?)?;
+    m.add_function(wrap_pyfunction!(campaign_row, m)?)?;
+    m.add_function(wrap_pyfunction!(campaign_finish, m)?)?;
     Ok(())
 }
 
@@ -254,4 +257,51 @@ fn render<'py>(
     Array3::from_shape_vec((h, w, 3), frame.rgb)
         .map_err(err)
         .map(|a| a.into_pyarray(py))
+}
+
+fn spec_of(text: &str) -> PyResult<hexapodd::campaign::CampaignSpec> {
+    serde_json::from_str(text).map_err(|e| PyValueError::new_err(format!("campaign spec: {e}")))
+}
+
+/// A campaign's parameters as `hexapodd campaign` writes them to `campaign.json` (JSON text).
+#[pyfunction]
+#[pyo3(signature = (runs, seed, model="thesis", goals_per_run=3))]
+fn campaign_spec(runs: usize, seed: u64, model: &str, goals_per_run: usize) -> PyResult<String> {
+    let spec = hexapodd::campaign::CampaignSpec::new(runs, seed, model, goals_per_run)
+        .map_err(|e| PyValueError::new_err(format!("{e:#}")))?;
+    serde_json::to_string_pretty(&spec).map_err(err)
+}
+
+/// Run `index` of the campaign `spec` (JSON text of `campaign_spec`): its generated course
+/// written into `out_dir/courses`, the mission simulated on its randomized robot and judged by
+/// the ground truth. Returns the row, as `hexapodd campaign` writes it to `runs.jsonl` (JSON
+/// text). Releases the GIL while it runs.
+#[pyfunction]
+fn campaign_row(py: Python<'_>, spec: &str, index: usize, out_dir: PathBuf) -> PyResult<String> {
+    let spec = spec_of(spec)?;
+    if index >= spec.runs {
+        return Err(PyValueError::new_err(format!(
+            "index: expected a run below {}, found {index}",
+            spec.runs
+        )));
+    }
+    let robot = hexapod_kinematics::Robot::seed();
+    let cfg = hexapod_kinematics::RobotConfig::default_robot();
+    let row = py
+        .detach(|| {
+            hexapodd::campaign::write_course(&spec, index, &out_dir)?;
+            hexapodd::campaign::run_one(&spec, index, &robot, &cfg, &out_dir)
+        })
+        .map_err(|e| PyValueError::new_err(format!("{e:#}")))?;
+    serde_json::to_string(&row).map_err(err)
+}
+
+/// The summary of `out_dir/runs.jsonl`, written to `summary.json` with the chart
+/// `success.png`, as `hexapodd campaign` does. Returns it (JSON text).
+#[pyfunction]
+fn campaign_finish(spec: &str, out_dir: PathBuf, wall_time_s: f64) -> PyResult<String> {
+    let spec = spec_of(spec)?;
+    let s = hexapodd::campaign::finish(&spec, &out_dir, wall_time_s)
+        .map_err(|e| PyValueError::new_err(format!("{e:#}")))?;
+    serde_json::to_string(&s).map_err(err)
 }

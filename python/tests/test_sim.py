@@ -48,6 +48,17 @@ def test_the_mission_reaches_its_goal_and_its_log_reads_back(tmp_path):
                     log_path=str(log))
     s = r["summary"]
     assert s["finished"] and s["goals_reached"] == 1 == s["goals_total"]
+    # Judged by the simulator's ground truth, as `hexapodd --sim` is: the claim is a true
+    # arrival, the body within the capture radius of the tee 1 (0.15 m).
+    assert s["goals_claimed"] == 1 and s["false_arrivals"] == 0
+    (goal,) = s["goals"]
+    assert goal["reached"] and goal["claimed_distance_m"] <= goal["capture_radius_m"] == 0.15
+    # The log's ground truth agrees with the judge: the body's true position at the claim is
+    # that far from the tee 1, at (0.4, 1.5) m in config/test_course.toml.
+    truth = r["log"]["/sim/truth"]
+    k = int(np.argmin(np.abs(truth["time_s"] - goal["claimed_s"])))
+    d = np.hypot(truth["position"][k, 0] - 0.4, truth["position"][k, 1] - 1.5)
+    assert abs(d - goal["claimed_distance_m"]) < 1e-9
     assert s["tape_distance_max_m"] < 0.1 and s["log_dropped"] == 0
     # Every message the Rust writer counted is read back by the Python reader.
     topics = r["log"]

@@ -8,8 +8,9 @@ crates (the source of truth), and MCAP logs written by ``hexapodd`` as numpy arr
     hexapod.nav.astar(0, 8)
     hexapod.sim.walk(0.05, 0.0, 0.0, duration=5.0)
     hexapod.log.read("hexapod-sim.mcap")
+    hexapod.campaign.run(runs=8, seed=1)            # or backend="ray"
 """
 
-from . import gait, kinematics, log, nav, sim, vision
+from . import campaign, gait, kinematics, log, nav, sim, vision
 
-__all__ = ["gait", "kinematics", "log", "nav", "sim", "vision"]
+__all__ = ["campaign", "gait", "kinematics", "log", "nav", "sim", "vision"]
