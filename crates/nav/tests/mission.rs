@@ -1033,22 +1033,48 @@ fn wrong_branch_relocalizes_and_replans() {
     assert!(s > at_tee + 2.7 + 2.0, "{s}");
 }
 
-/// Edge a of the test course, walked with the body turning through its quarter-turn corner
-/// (the gait's rotation `rotation_scale` of the body's) and the gait's distance 12 % short of
-/// the body's: the largest error of the estimate along the tape over the last 0.35 m before
-/// the tee 1 (m).
-fn along_tape_error(cfg: MissionConfig, rotation_scale: f64) -> f64 {
-    let course = Course::test_course();
-    let mut m = Mission::new(Arc::new(Course::test_course()), 0, vec![Goal::Node(3)], cfg).unwrap();
-    let route = m.route().unwrap().clone();
-    let a = course.edges[route.edges[0].edge].tape.clone().unwrap();
-    let a_len = a.length();
+/// A course of one tape: 2 m east from the start, a quarter turn left of 0.5 m radius, 3 m
+/// north to a dead end (4.785 m of tape; the corner's middle at 1.893 m).
+const ONE_BEND: &str = r#"
+name = "one bend"
+tape_width_m = 0.019
+[[floor]]
+name = "hall"
+material = "white"
+polygon = [[-1.0, -1.0], [4.0, -1.0], [4.0, 4.0], [-1.0, 4.0]]
+[[nodes]]
+id = 0
+position = [0.0, 0.0]
+kind = "start"
+[[nodes]]
+id = 1
+position = [2.0, 3.0]
+kind = "dead_end"
+[[edges]]
+name = "a"
+from = 0
+to = 1
+length_m = 4.79
+kind = "line"
+waypoints = [[2.0, 0.0]]
+corner_radius_m = 0.5
+"#;
+
+/// The one-bend tape walked with the body turning through its corner (the gait's rotation
+/// `rotation_scale` of the body's) and the gait's distance 12 % short of the body's: per tick
+/// from 4.0 m to 4.5 m along (the corner's window has closed by then: it widens with the
+/// distance since the last fix), the body's distance along the tape and the estimate's error.
+fn along_tape_errors(cfg: MissionConfig, rotation_scale: f64) -> Vec<(f64, f64)> {
+    let course = Arc::new(Course::parse(ONE_BEND, "one bend").unwrap());
+    let mut m = Mission::new(course.clone(), 0, vec![Goal::Node(1)], cfg).unwrap();
+    let a = course.edges[0].tape.clone().unwrap();
     let heading = |s: f64| {
-        let d = a.direction_at(s.min(a_len));
+        let d = a.direction_at(s.min(a.length()));
         d.y.atan2(d.x)
     };
     let mut g = GaitCommand::STOP;
-    let (mut s, mut worst) = (0.0f64, 0.0f64);
+    let mut s = 0.0f64;
+    let mut out = Vec::new();
     for _ in 0..20_000 {
         let (moved, rotated) = odometry(&g);
         let turn = hexapod_nav::course::wrap_angle(heading(s + moved.x) - heading(s));
@@ -1062,35 +1088,37 @@ fn along_tape_error(cfg: MissionConfig, rotation_scale: f64) -> f64 {
             floor_rgb: None,
         };
         g = m.step(&p, DT).gait;
-        if s > a_len - 0.35 && s < a_len - 0.15 {
+        if s > 4.0 {
             let (est, _) = a.project(&m.localization().position());
-            worst = worst.max((est - s).abs());
+            out.push((s, (est - s).abs()));
         }
-        if s >= a_len - 0.15 {
-            return worst;
+        if s >= 4.5 {
+            return out;
         }
     }
-    panic!("the walk did not reach the end of edge a");
+    panic!("the walk did not reach 4.5 m");
 }
 
-/// The leg odometry 12 % short: after the corner, bend matching puts the estimate where the
-/// body is, whether the gait's rotation is the body's, half of it or 1.6 times it; without it
-/// the estimate lags by the odometry's error.
+/// The leg odometry 12 % short: after the corner, bend matching takes the estimate back to the
+/// body at the corner's middle, whether the gait's rotation is the body's, half of it or 1.6
+/// times it, so the error is the odometry's since that middle only; without it, since the start.
 #[test]
 fn bend_matching_fixes_the_distance_along_the_tape() {
-    let errors: Vec<f64> = [1.0, 0.5, 1.6]
-        .iter()
-        .map(|&k| along_tape_error(MissionConfig::default(), k))
-        .collect();
-    let off = along_tape_error(scripted(), 1.0);
-    // The corner's middle is 0.99 m along a (0.6 m straight, then half its 0.785 m arc), and
-    // the error is measured up to 1.84 m: from the fix on, only the odometry's 12 % of the
-    // 0.85 m since, 0.10 m; without the fix 12 % of all 1.84 m, 0.22 m.
-    for (e, k) in errors.iter().zip([1.0, 0.5, 1.6]) {
-        assert!(*e < 0.105, "rotation × {k}: {e} m along the tape");
+    let middle = 1.5 + 0.125 * std::f64::consts::PI;
+    for k in [1.0, 0.5, 1.6] {
+        for (s, e) in along_tape_errors(MissionConfig::default(), k) {
+            assert!(
+                e <= 0.12 * (s - middle) + 0.03,
+                "rotation × {k}: {e} m at {s} m"
+            );
+        }
     }
-    assert!(off > 0.2, "without bend matching: {off} m");
-    assert!(off > 0.15, "without bend matching: {off} m");
+    for (s, e) in along_tape_errors(scripted(), 1.0) {
+        assert!(
+            e >= 0.12 * s - 0.03,
+            "without bend matching: {e} m at {s} m"
+        );
+    }
 }
 
 /// Following a curved line, the gait's rotation falls short of the body's (feet slip in
