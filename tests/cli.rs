@@ -1129,7 +1129,8 @@ fn soak_an_hour_of_walking_round_the_loop() {
     .unwrap();
     eprintln!("{s}");
     let f = |k: &str| s[k].as_f64().unwrap();
-    assert_eq!(s["outcome"], "time limit reached", "{s}");
+    // Walking until the time ran out (its outcome also lists the claims the truth refutes).
+    assert_eq!(s["mission_end"], "time_limit", "{s}");
     assert!(f("sim_time_s") >= 3599.9, "{s}");
     // Judged by the ground truth: the loop's two goals sit on lines with no crossroad to fix
     // them, and the estimate along the tape is fixed at each corner by bend matching (45 of 51
