@@ -407,7 +407,7 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         let claimed = match &out.status {
             MissionStatus::Running { goal, .. } => *goal,
             MissionStatus::Finished => goals_total,
-            MissionStatus::Stopped(_) => judge.verdict().goals_claimed,
+            MissionStatus::Stopped(_) => judge.claimed(),
         };
         judge.observe(s.time_s, xy, claimed);
         let believed = match &out.status {

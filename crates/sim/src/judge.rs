@@ -282,6 +282,11 @@ impl Judge {
         }
     }
 
+    /// Goals claimed so far.
+    pub fn claimed(&self) -> usize {
+        self.claimed
+    }
+
     /// The verdict so far.
     pub fn verdict(&self) -> Verdict {
         let reached = self.verdicts.iter().filter(|v| v.reached).count();
