@@ -85,6 +85,8 @@ pub(crate) fn finite(what: &str, v: f64, positive: bool) -> PyResult<f64> {
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    // The workspace's version: with the extension file's hash, the build a Ray worker compares.
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     kinematics::register(m)?;
     vision::register(m)?;
     gait::register(m)?;

@@ -23,6 +23,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(campaign_spec, m)?)?;
     m.add_function(wrap_pyfunction!(campaign_row, m)?)?;
     m.add_function(wrap_pyfunction!(campaign_finish, m)?)?;
+    m.add_function(wrap_pyfunction!(campaign_failed_row, m)?)?;
     Ok(())
 }
 
@@ -304,4 +305,70 @@ fn campaign_finish(spec: &str, out_dir: PathBuf, wall_time_s: f64) -> PyResult<S
     let s = hexapodd::campaign::finish(&spec, &out_dir, wall_time_s)
         .map_err(|e| PyValueError::new_err(format!("{e:#}")))?;
     serde_json::to_string(&s).map_err(err)
+}
+
+/// The row of run `index` of the campaign `spec` when it could not be run at all (its worker
+/// died twice): the run's draw (model, seeds, goals, world) and the command that reproduces it,
+/// with the failure `panicked` and `outcome` (JSON text, as `runs.jsonl` holds rows).
+#[pyfunction]
+fn campaign_failed_row(
+    spec: &str,
+    index: usize,
+    out_dir: PathBuf,
+    outcome: &str,
+) -> PyResult<String> {
+    use hexapodd::campaign::{Failure, Row, RunSpec};
+    let spec = spec_of(spec)?;
+    if index >= spec.runs {
+        return Err(PyValueError::new_err(format!(
+            "index: expected a run below {}, found {index}",
+            spec.runs
+        )));
+    }
+    let (r, course, _) =
+        RunSpec::new(&spec, index).map_err(|e| PyValueError::new_err(format!("{e:#}")))?;
+    // The command that reproduces the run alone, as `hexapodd campaign` writes it.
+    let start = course
+        .nodes
+        .iter()
+        .find(|n| n.kind == hexapod_nav::NodeKind::Start)
+        .map_or(0, |n| n.id);
+    let goals: Vec<String> = r.goals.iter().map(|g| g.to_string()).collect();
+    let model = match r.model {
+        ModelKind::Thesis => "thesis",
+        ModelKind::Rapier => "rapier",
+    };
+    let course_file = out_dir
+        .join("courses")
+        .join(format!("course-{}.toml", r.course_seed));
+    let command = format!(
+        "hexapodd --sim --course {} --start {start} --goals {} --model {model} --world-seed {} --duration {} --log none",
+        course_file.display(),
+        goals.join(","),
+        r.world_seed,
+        spec.time_per_goal_s * r.goals.len().max(1) as f64
+    );
+    let row = Row {
+        index,
+        model: r.model,
+        course_seed: r.course_seed,
+        world_seed: r.world_seed,
+        goals: r.goals.clone(),
+        success: false,
+        failure: Failure::Panicked,
+        goals_claimed: 0,
+        goals_reached: 0,
+        false_arrivals: 0,
+        outcome: outcome.to_owned(),
+        sim_time_s: 0.0,
+        distance_m: 0.0,
+        zmp_margin_min_m: 0.0,
+        wrong_edge_s: 0.0,
+        odometry_scale: 1.0,
+        world: hexapod_sim::WorldDraw::draw(r.world_seed, &hexapod_sim::WorldRanges::default()),
+        command,
+        wall_time_s: 0.0,
+        profile: Default::default(),
+    };
+    serde_json::to_string(&row).map_err(err)
 }

@@ -3,7 +3,13 @@ number of workers; Ray on a local head bound to loopback."""
 
 import json
 import os
+import shutil
+import signal
+import socket
 import subprocess
+import sys
+import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -20,6 +26,7 @@ def rows_of(out: Path) -> list:
     rows.sort(key=lambda r: r["index"])
     for r in rows:
         r["wall_time_s"] = 0.0
+        r.pop("profile", None)  # where the wall time went: the machine's, not the result
         r["command"] = r["command"].replace(str(out), "DIR")
     return rows
 
@@ -88,3 +95,142 @@ def test_ray_gives_the_same_rows(local_rows, tmp_path):
     finally:
         ray.shutdown()
     assert rows_of(tmp_path / "c") == local_rows[1]
+
+
+def ray_head(**kwargs):
+    """A local Ray head on loopback, for one test (stopped by the caller)."""
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+             _node_ip_address="127.0.0.1", **kwargs)
+    return ray
+
+
+def running_runs():
+    """{pid: run index} of the Ray workers running a campaign's run now, from their process
+    titles ("ray::hexapod campaign run 3")."""
+    found = {}
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            title = (d / "cmdline").read_bytes().split(b"\0")[0].decode()
+        except OSError:
+            continue
+        if title.startswith("ray::hexapod campaign run "):
+            found[int(d.name)] = int(title.rsplit(" ", 1)[1])
+    return found
+
+
+def kill_workers(kills: int, killed: list, stop: threading.Event):
+    """SIGKILL the worker of the first run seen running, then (kills=2) the worker of its
+    retry too; append (pid, index) of each."""
+    target = None
+    while not stop.is_set() and len(killed) < kills:
+        for pid, index in running_runs().items():
+            if (target is None or index == target) and pid not in [p for p, _ in killed]:
+                time.sleep(0.3)  # well into the run (a mission takes seconds)
+                os.kill(pid, signal.SIGKILL)
+                killed.append((pid, index))
+                target = index
+                break
+        time.sleep(0.02)
+
+
+def run_while_killing(kills: int, out: Path):
+    ray_head()
+    import ray
+    killed, stop = [], threading.Event()
+    t = threading.Thread(target=kill_workers, args=(kills, killed, stop))
+    t.start()
+    try:
+        campaign.run(RUNS, SEED, backend="ray", out=str(out))
+    finally:
+        stop.set()
+        t.join()
+        ray.shutdown()
+    return killed
+
+
+def indices_in(out: Path) -> list:
+    return sorted(json.loads(line)["index"]
+                  for line in (out / "runs.jsonl").read_text().splitlines() if line)
+
+
+def test_a_killed_worker_is_retried_and_its_run_counted_once(local_rows, tmp_path):
+    out = tmp_path / "c"
+    killed = run_while_killing(1, out)
+    assert len(killed) == 1, "no worker was seen running a run"
+    pid, index = killed[0]
+    assert not Path(f"/proc/{pid}").exists() or b"zombie" in Path(f"/proc/{pid}/status").read_bytes()
+    # Every run once, the killed one among them, and the same rows as on threads: the run
+    # was done again on another worker, not recorded as a failure.
+    assert indices_in(out) == list(range(RUNS))
+    assert rows_of(out) == local_rows[1]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["runs"] == RUNS
+
+
+def test_a_run_whose_worker_dies_twice_is_that_runs_failure(local_rows, tmp_path):
+    out = tmp_path / "c"
+    killed = run_while_killing(2, out)
+    assert len(killed) == 2 and killed[0][1] == killed[1][1], killed
+    index = killed[0][1]
+    assert indices_in(out) == list(range(RUNS))
+    rows = {r["index"]: r for r in rows_of(out)}
+    assert rows[index]["failure"] == "panicked" and not rows[index]["success"]
+    assert "WorkerCrashedError" in rows[index]["outcome"], rows[index]["outcome"]
+    expected = {r["index"]: r for r in local_rows[1]}
+    for k in ("course_seed", "world_seed", "goals", "world", "command"):
+        assert rows[index][k] == expected[index][k], k
+    assert [rows[i] for i in rows if i != index] == [expected[i] for i in rows if i != index]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["runs"] == RUNS
+
+
+def free_port() -> int:
+    """A loopback port nobody listens on (bound, then released)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.parametrize("scheme", ["", "ray://"])
+def test_an_unreachable_address_is_one_clear_error(tmp_path, scheme):
+    pytest.importorskip("ray")
+    address = f"{scheme}127.0.0.1:{free_port()}"
+    t0 = time.monotonic()
+    with pytest.raises(ConnectionError) as e:
+        campaign.run(2, 1, backend="ray", address=address, out=str(tmp_path / "c"))
+    assert time.monotonic() - t0 < 30.0  # an upper bound, not a timing
+    message = str(e.value)
+    assert address in message and "\n" not in message, message
+    with pytest.raises(ValueError, match="address"):
+        campaign.run(2, 1, backend="ray", address="ray://127.0.0.1:port")
+
+
+def test_workers_with_another_build_are_one_clear_error(tmp_path):
+    import hexapod
+    # Another build of the package: this one's Python files and its extension module with a
+    # byte appended (it still loads; its sha256 differs), first on the workers' path.
+    other = tmp_path / "other"
+    shutil.copytree(Path(hexapod.__file__).parent, other / "hexapod")
+    core = Path(campaign._core.__file__)
+    with open(other / "hexapod" / core.name, "ab") as f:
+        f.write(b"\0")
+    ray = ray_head(runtime_env={"env_vars": {"PYTHONPATH": str(other)}})
+    try:
+        @ray.remote
+        def where() -> str:
+            import hexapod as h
+            return h.__file__
+        assert ray.get(where.remote()).startswith(str(other))  # the workers run the copy
+        with pytest.raises(campaign.WorkerMismatchError) as e:
+            campaign.run(RUNS, SEED, backend="ray", out=str(tmp_path / "c"))
+    finally:
+        ray.shutdown()
+    message = str(e.value)
+    assert "same wheel" in message and "\n" not in message, message
+    mine = campaign.build_identity()["core_sha256"][:12]
+    assert mine in message
+    # No run was recorded as a failure: the campaign can be resumed once the wheels agree.
+    assert (tmp_path / "c" / "runs.jsonl").read_text() == ""

@@ -17,8 +17,10 @@ another campaign is refused.
 """
 
 import argparse
+import hashlib
 import json
 import os
+import socket
 import sys
 import tempfile
 import time
@@ -27,7 +29,7 @@ from typing import Dict, List, Optional
 
 from . import _core
 
-__all__ = ["run", "spec", "main"]
+__all__ = ["run", "spec", "build_identity", "WorkerMismatchError", "main"]
 
 
 def spec(runs: int, seed: int, model: str = "thesis", goals_per_run: int = 3) -> dict:
@@ -87,36 +89,124 @@ def _local(spec_json: str, todo: List[int], out: str, jobs: int, emit) -> None:
             emit(f.result())
 
 
+#: How long to wait for a cluster's address to answer, s.
+CONNECT_TIMEOUT_S = 10.0
+
+_identity: Optional[dict] = None
+
+
+def build_identity() -> dict:
+    """This process's hexapod core: its version and the sha256 of its extension module's file.
+
+    The Ray backend sends the driver's identity with every task; a worker whose own differs
+    refuses the run, so a cluster with another wheel on some node is one clear error.
+    """
+    global _identity
+    if _identity is None:
+        h = hashlib.sha256()
+        with open(_core.__file__, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                h.update(block)
+        _identity = {"version": _core.__version__, "core_sha256": h.hexdigest()}
+    return dict(_identity)
+
+
+class WorkerMismatchError(RuntimeError):
+    """The Ray workers run another build of hexapod than the driver (or none)."""
+
+
+def _parse_address(address: str):
+    """``(host, port)`` of a Ray address (``"host:port"``, ``"ray://host:port"``); None for
+    ``"auto"``."""
+    if address == "auto":
+        return None
+    client = address.startswith("ray://")
+    rest = address[len("ray://"):] if client else address
+    host, sep, port = rest.rpartition(":")
+    if not sep:
+        host, port = rest, str(10001 if client else 6379)
+    host = host.strip("[]")
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError(f"address: expected 'auto', 'host:port' or 'ray://host:port', "
+                         f"found {address!r}")
+    return host, int(port)
+
+
+def _connect(ray, address: str) -> None:
+    """``ray.init`` on a cluster; an unreachable one is one ConnectionError naming it."""
+    hp = _parse_address(address)
+    if hp is not None:
+        try:
+            socket.create_connection(hp, timeout=CONNECT_TIMEOUT_S).close()
+        except OSError as e:
+            why = e.strerror or type(e).__name__
+            raise ConnectionError(f"ray address {address}: cannot connect to "
+                                  f"{hp[0]}:{hp[1]} ({why})") from None
+    try:
+        ray.init(address=address, include_dashboard=False, log_to_driver=False)
+    except (ConnectionError, TimeoutError, RuntimeError) as e:
+        first = (str(e).strip().splitlines() or [type(e).__name__])[0]
+        raise ConnectionError(f"ray address {address}: {first}") from None
+
+
 def _ray(spec_json: str, todo: List[int], out: str, jobs: Optional[int], address: Optional[str],
          emit) -> None:
     import ray
 
     started = False
     if not ray.is_initialized():
-        kwargs = {"include_dashboard": False, "log_to_driver": False}
         if address is None:
-            kwargs["num_cpus"] = jobs or os.cpu_count() or 1
+            ray.init(num_cpus=jobs or os.cpu_count() or 1, include_dashboard=False,
+                     log_to_driver=False)
         else:
-            kwargs["address"] = address
-        ray.init(**kwargs)
+            _connect(ray, address)
         started = True
     try:
-        @ray.remote(max_retries=1, retry_exceptions=False)
-        def one(spec_json: str, index: int, out: str) -> dict:
-            from hexapod import _core as core
-            return json.loads(core.campaign_row(spec_json, index, out))
+        def one_run(spec_json: str, index: int, out: str, identity: dict) -> dict:
+            # Nested, so Ray sends it by value: a worker without hexapod can say so.
+            import json as json_
+            import os as os_
+            import socket as socket_
+            try:
+                from hexapod import campaign as mine
+            except ImportError as e:
+                return {"worker_error": f"hexapod is not installed on the Ray worker on "
+                                        f"{socket_.gethostname()} (pid {os_.getpid()}): {e}"}
+            theirs = mine.build_identity()
+            if theirs != identity:
+                return {"worker_error": (
+                    f"the Ray worker on {socket_.gethostname()} (pid {os_.getpid()}) runs "
+                    f"hexapod {theirs['version']} (_core sha256 {theirs['core_sha256'][:12]}), "
+                    f"this driver {identity['version']} (_core sha256 "
+                    f"{identity['core_sha256'][:12]}); install the same wheel on every node")}
+            return json_.loads(mine._core.campaign_row(spec_json, index, out))
 
-        pending = [one.remote(spec_json, i, out) for i in todo]
-        index_of = {ref: i for ref, i in zip(pending, todo)}
+        # A worker that dies (killed, out of memory, its node lost) is retried once by Ray; an
+        # error of the run itself is not (a run is deterministic: it would fail again).
+        one = ray.remote(max_retries=1, retry_exceptions=False)(one_run)
+        identity = build_identity()
+        index_of = {}
+        for i in todo:
+            # The task's name is its worker's process title while it runs ("ray::hexapod
+            # campaign run 7" in ps and top).
+            ref = one.options(name=f"hexapod campaign run {i}").remote(spec_json, i, out, identity)
+            index_of[ref] = i
+        pending = list(index_of)
         while pending:
             ready, pending = ray.wait(pending, num_returns=1)
             for ref in ready:
                 try:
-                    emit(ray.get(ref))
+                    row = ray.get(ref)
                 except ray.exceptions.RayError as e:
                     # The worker died twice (or the task failed): that run's failure, recorded.
-                    emit({"index": index_of[ref], "success": False, "failure": "panicked",
-                          "outcome": f"ray: {type(e).__name__}: {e}"})
+                    first = (str(e).strip().splitlines() or [""])[0]
+                    row = json.loads(_core.campaign_failed_row(
+                        spec_json, index_of[ref], out, f"ray: {type(e).__name__}: {first}"))
+                if "worker_error" in row:
+                    for r in pending:
+                        ray.cancel(r)
+                    raise WorkerMismatchError(row["worker_error"])
+                emit(row)
     finally:
         if started:
             ray.shutdown()
@@ -135,6 +225,8 @@ def run(runs: int, seed: int, model: str = "thesis", backend: str = "local",
     """
     if backend not in ("local", "ray"):
         raise ValueError(f"backend: expected 'local' or 'ray', found {backend!r}")
+    if backend == "ray" and address is not None:
+        _parse_address(address)
     the_spec = spec(runs, seed, model, goals_per_run)
     spec_json = json.dumps(the_spec)
     tmp = None
