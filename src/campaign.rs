@@ -247,6 +247,9 @@ pub struct Row {
     pub command: String,
     /// Wall-clock time of the run, s (not part of the result: it varies with the machine).
     pub wall_time_s: f64,
+    /// Where that time went (nor is this).
+    #[serde(default)]
+    pub profile: run::Profile,
 }
 
 impl Row {
@@ -255,6 +258,7 @@ impl Row {
     pub fn result(&self) -> Row {
         Row {
             wall_time_s: 0.0,
+            profile: run::Profile::default(),
             ..self.clone()
         }
     }
@@ -356,6 +360,7 @@ pub fn run_one(
         world,
         command: command.clone(),
         wall_time_s: wall.elapsed().as_secs_f64(),
+        profile: run::Profile::default(),
     };
     Ok(match result {
         Err(panic) => {
@@ -401,6 +406,7 @@ pub fn run_one(
                 zmp_margin_min_m: s.zmp_margin_min_m,
                 wrong_edge_s: s.wrong_edge_s,
                 odometry_scale: s.odometry_scale,
+                profile: s.profile,
                 ..base(failure, s.outcome.clone())
             }
         }
@@ -427,6 +433,11 @@ pub struct ModelSummary {
     pub successes: usize,
     pub success_rate: f64,
     pub failures: BTreeMap<String, usize>,
+    /// Where the runs' wall time went, summed over them, s (dynamics, rendering, vision, the
+    /// controller, logging, the rest).
+    pub profile_s: run::Profile,
+    /// The runs' wall time, s (a core each).
+    pub wall_time_s: f64,
 }
 
 /// Summarize rows (in any order).
@@ -438,6 +449,8 @@ pub fn summarize(spec: &CampaignSpec, rows: &[Row], wall_time_s: f64) -> Campaig
             .or_default();
         m.runs += 1;
         m.successes += r.success as usize;
+        m.profile_s = m.profile_s.add(&r.profile);
+        m.wall_time_s += r.wall_time_s;
         *m.failures.entry(r.failure.name().to_owned()).or_default() += 1;
     }
     for m in by_model.values_mut() {
@@ -479,6 +492,21 @@ impl std::fmt::Display for CampaignSummary {
                 if fails.is_empty() { "" } else { "; failures: " },
                 fails.join(", ")
             )?;
+            let p = &m.profile_s;
+            let total = p.total_s();
+            if total > 0.0 {
+                let pc = |v: f64| 100.0 * v / total;
+                writeln!(
+                    f,
+                    "    time: dynamics {:.0} %, rendering {:.0} %, vision {:.0} %, controller {:.0} %, logging {:.0} %, rest {:.0} %",
+                    pc(p.dynamics_s),
+                    pc(p.render_s),
+                    pc(p.vision_s),
+                    pc(p.controller_s),
+                    pc(p.logging_s),
+                    pc(p.other_s)
+                )?;
+            }
         }
         write!(
             f,

@@ -199,8 +199,9 @@ enum Command {
         /// An MCAP log written by `hexapodd --sim`.
         log: PathBuf,
     },
-    /// Draw a simulation log as a PNG: the course (floor materials, tape, nodes) and the path
-    /// the body took (red, from green to blue).
+    /// Draw a simulation log as a PNG: the course (floor materials, tape, nodes), the path
+    /// the body took (red, from green to blue) and the path the mission believed it took
+    /// (orange).
     Plot {
         /// An MCAP log written by `hexapodd --sim`.
         log: PathBuf,
@@ -879,11 +880,12 @@ fn run(cli: Cli) -> Result<()> {
         Command::Plot { log, out, scale } => {
             let p = plot::plot(&log, &out, scale)?;
             println!(
-                "{}: {} × {} px, {} path points{}",
+                "{}: {} × {} px, {} path points, {} estimated{}",
                 out.display(),
                 p.width,
                 p.height,
                 p.path_points,
+                p.estimate_points,
                 if p.course {
                     ""
                 } else {

@@ -1,5 +1,6 @@
 //! `hexapodd plot LOG.mcap`: the course and the path the body took, from a log, as a PNG — the
-//! floor regions in their materials, the tape, the nodes, and the body's path (ground truth).
+//! floor regions in their materials, the tape, the nodes, the body's path (ground truth) and,
+//! where the log has it, the path the mission believed it took (`/mission/estimate`).
 
 use std::path::Path;
 
@@ -21,6 +22,8 @@ pub const TAPE: Rgb<u8> = Rgb([20, 20, 20]);
 pub const PATH: Rgb<u8> = Rgb([220, 30, 30]);
 pub const START: Rgb<u8> = Rgb([30, 160, 60]);
 pub const END: Rgb<u8> = Rgb([40, 80, 220]);
+/// The mission's estimate of the path.
+pub const ESTIMATE: Rgb<u8> = Rgb([230, 150, 20]);
 const NODE: Rgb<u8> = Rgb([90, 90, 200]);
 const BACKGROUND: Rgb<u8> = Rgb([60, 60, 60]);
 
@@ -41,6 +44,8 @@ pub struct Plot {
     pub origin: Vector2<f64>,
     pub px_per_m: f64,
     pub path_points: usize,
+    /// Points of the estimated path drawn.
+    pub estimate_points: usize,
     pub course: bool,
 }
 
@@ -65,6 +70,7 @@ pub fn plot(log: &Path, out: &Path, px_per_m: f64) -> Result<Plot> {
         .map_err(|e| anyhow::anyhow!("{shown}: the log is damaged: {e}"))?;
     let mut course = None;
     let mut path: Vec<Vector2<f64>> = Vec::new();
+    let mut estimate: Vec<Vector2<f64>> = Vec::new();
     for (topic, data) in &messages {
         match topic.as_str() {
             "/run/config" => {
@@ -78,6 +84,14 @@ pub fn plot(log: &Path, out: &Path, px_per_m: f64) -> Result<Plot> {
                 let p = &v["position"];
                 if let (Some(x), Some(y)) = (p[0].as_f64(), p[1].as_f64()) {
                     path.push(Vector2::new(x, y));
+                }
+            }
+            "/mission/estimate" => {
+                let v: serde_json::Value = serde_json::from_slice(data)
+                    .map_err(|e| anyhow::anyhow!("{shown}: /mission/estimate: {e}"))?;
+                let p = &v["position"];
+                if let (Some(x), Some(y)) = (p[0].as_f64(), p[1].as_f64()) {
+                    estimate.push(Vector2::new(x, y));
                 }
             }
             _ => {}
@@ -95,6 +109,7 @@ pub fn plot(log: &Path, out: &Path, px_per_m: f64) -> Result<Plot> {
         .iter()
         .flat_map(|c| c.floor.iter().flat_map(|r| r.polygon.iter()))
         .chain(path.iter())
+        .chain(estimate.iter())
     {
         lo = lo.inf(p);
         hi = hi.sup(p);
@@ -115,6 +130,7 @@ pub fn plot(log: &Path, out: &Path, px_per_m: f64) -> Result<Plot> {
         origin: Vector2::new(lo.x, hi.y),
         px_per_m,
         path_points: path.len(),
+        estimate_points: estimate.len(),
         course: course.is_some(),
     };
     let px = |p: &Vector2<f64>| plot.pixel(p);
@@ -157,15 +173,17 @@ pub fn plot(log: &Path, out: &Path, px_per_m: f64) -> Result<Plot> {
             draw_hollow_circle_mut(&mut img, (x as i32, y as i32), r + 1, colour);
         }
     }
-    for w in path.windows(2) {
-        let (a, b) = (px(&w[0]), px(&w[1]));
-        draw_antialiased_line_segment_mut(
-            &mut img,
-            (a.0 as i32, a.1 as i32),
-            (b.0 as i32, b.1 as i32),
-            PATH,
-            interpolate,
-        );
+    for (line, colour) in [(&estimate, ESTIMATE), (&path, PATH)] {
+        for w in line.windows(2) {
+            let (a, b) = (px(&w[0]), px(&w[1]));
+            draw_antialiased_line_segment_mut(
+                &mut img,
+                (a.0 as i32, a.1 as i32),
+                (b.0 as i32, b.1 as i32),
+                colour,
+                interpolate,
+            );
+        }
     }
     let r = (0.03 * px_per_m).round().max(2.0) as i32;
     if let (Some(a), Some(b)) = (path.first(), path.last()) {

@@ -6,7 +6,7 @@
 //! runs bit-reproducible; on hardware it runs on its own thread.
 
 use std::sync::Arc;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use hexapod_gait::GaitConfig;
@@ -119,6 +119,45 @@ pub struct Summary {
     pub rss_kb_end: Option<u64>,
     /// What `--rt` got.
     pub rt: Option<String>,
+    /// Where the run's wall time went.
+    pub profile: Profile,
+}
+
+/// Where a simulated mission's wall time goes, s: the dynamics, the camera's renderer, the
+/// line detector, the controller (localization, mission layers, line tracking, gait), the
+/// logging (records built and queued; the writer is a thread of its own) and the rest (the
+/// judge and the run's bookkeeping). Each is timed around its calls in the loop.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, serde::Deserialize)]
+pub struct Profile {
+    pub dynamics_s: f64,
+    pub render_s: f64,
+    pub vision_s: f64,
+    pub controller_s: f64,
+    pub logging_s: f64,
+    pub other_s: f64,
+}
+
+impl Profile {
+    pub fn total_s(&self) -> f64 {
+        self.dynamics_s
+            + self.render_s
+            + self.vision_s
+            + self.controller_s
+            + self.logging_s
+            + self.other_s
+    }
+
+    /// The sum of two profiles.
+    pub fn add(&self, o: &Profile) -> Profile {
+        Profile {
+            dynamics_s: self.dynamics_s + o.dynamics_s,
+            render_s: self.render_s + o.render_s,
+            vision_s: self.vision_s + o.vision_s,
+            controller_s: self.controller_s + o.controller_s,
+            logging_s: self.logging_s + o.logging_s,
+            other_s: self.other_s + o.other_s,
+        }
+    }
 }
 
 /// Resident memory of this process, kB (`VmRSS` of /proc/self/status; Linux only).
@@ -171,6 +210,19 @@ impl std::fmt::Display for Summary {
         if let Some(r) = &self.rt {
             write!(f, "\n{r}")?;
         }
+        let p = &self.profile;
+        let total = p.total_s().max(1e-9);
+        let pc = |v: f64| 100.0 * v / total;
+        write!(
+            f,
+            "\nwall time: dynamics {:.0} %, rendering {:.0} %, vision {:.0} %, controller {:.0} %, logging {:.0} %, rest {:.0} %",
+            pc(p.dynamics_s),
+            pc(p.render_s),
+            pc(p.vision_s),
+            pc(p.controller_s),
+            pc(p.logging_s),
+            pc(p.other_s)
+        )?;
         if let Some(p) = &self.log_path {
             write!(f, "\nlog: {p}")?;
         }
@@ -295,6 +347,8 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
     // After the logger thread is spawned: it keeps the default policy.
     let rt = (o.realtime && o.rt).then(crate::rt::enter);
     let wall = Instant::now();
+    let (mut vision_time, mut controller_time, mut logging_time) =
+        (Duration::ZERO, Duration::ZERO, Duration::ZERO);
     let goals_total = o.goals.len();
     let (mut frames, mut frames_with_line) = (0u64, 0u64);
     let (mut tape_sum, mut tape_n, mut tape_max) = (0.0, 0u64, 0.0f64);
@@ -341,17 +395,21 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         }
         let mut seen = None;
         if robot.latest_frame(&mut frame).context("camera")? {
+            let started = Instant::now();
             let d = detector.detect_frame(&frame)?;
+            vision_time += started.elapsed();
             frames += 1;
             frames_with_line += !d.no_line() as u64;
             let count = d.goals_input.len().min(mcap_log::MAX_GOALS);
             let line_end = d.line_ends_input.first().copied();
+            let started = Instant::now();
             controller.see(
                 &d.goals_input[..count],
                 d.crossroad(),
                 line_end,
                 d.floor_rgb,
             );
+            controller_time += started.elapsed();
             let mut image_px = [[0.0; 2]; mcap_log::MAX_GOALS];
             for (dst, g) in image_px.iter_mut().zip(&d.goals_input) {
                 *dst = [g.x, g.y];
@@ -364,6 +422,7 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
                 floor_rgb: d.floor_rgb,
             });
             if let Some(l) = &mut logger {
+                let started = Instant::now();
                 l.log_image(&frame);
                 l.log(Record::Vision(mcap_log::VisionRecord {
                     time_s: d.time_s,
@@ -371,12 +430,16 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
                     image_px,
                     crossroad: d.crossroad(),
                 }));
+                logging_time += started.elapsed();
             }
         }
+        let started = Instant::now();
         let (out, g) = controller.step(period)?;
+        controller_time += started.elapsed();
         if out.crossroad.is_some() {
             crossroads += 1;
         }
+        let started = Instant::now();
         if let Some(l) = &mut logger {
             let c = |c: &hexapod_kinematics::GaitCommand| mcap_log::Command {
                 step_length_m: c.step_length,
@@ -390,10 +453,14 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
                 limited: g.limits.limited(),
             }));
         }
+        logging_time += started.elapsed();
         let joints = g.joints;
         robot.command(&joints).context("simulator")?;
         let s = robot.state();
+        let started = Instant::now();
         controller.observe(&s.joint_angles, Some(&s.in_contact));
+        controller_time += started.elapsed();
+        let started = Instant::now();
         if let Some(l) = &mut logger {
             l.log(Record::Input(mcap_log::ControllerInput {
                 tick,
@@ -403,6 +470,7 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
                 contact: s.in_contact,
             }));
         }
+        logging_time += started.elapsed();
         let xy = s.position.xy();
         let claimed = match &out.status {
             MissionStatus::Running { goal, .. } => *goal,
@@ -451,6 +519,7 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
             tape_n += 1;
             tape_max = tape_max.max(tape_d);
         }
+        let started = Instant::now();
         if let Some(l) = &mut logger {
             l.log(Record::Truth(mcap_log::Truth {
                 time_s: s.time_s,
@@ -492,6 +561,7 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
                 }));
             }
         }
+        logging_time += started.elapsed();
         if let Some(bar) = &bar {
             // On a terminal: a bar of simulated time, redrawn a few times a second.
             if tick % 25 == 0 {
@@ -538,6 +608,16 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         None => (0, 0, None),
     };
     let wall_time = wall.elapsed().as_secs_f64();
+    let secs = |d: Duration| d.as_secs_f64();
+    let mut profile = Profile {
+        dynamics_s: secs(robot.dynamics_time),
+        render_s: secs(robot.render_time),
+        vision_s: secs(vision_time),
+        controller_s: secs(controller_time),
+        logging_s: secs(logging_time),
+        other_s: 0.0,
+    };
+    profile.other_s = (wall_time - profile.total_s()).max(0.0);
     let verdict = judge.verdict();
     let finished = verdict.all_reached();
     if mission_end == "finished" {
@@ -593,6 +673,7 @@ pub fn simulate(o: SimOptions) -> Result<Summary> {
         rss_kb_at_60s: rss_60.flatten(),
         rss_kb_end: rss_kb(),
         rt,
+        profile,
     })
 }
 

@@ -264,6 +264,17 @@ fn sim_mission_on_the_test_course_reaches_its_goal_and_writes_the_summary() {
         assert!(v.get(key).is_some(), "summary lacks {key}: {text}");
     }
     assert_eq!(v["goals_reached"], 1);
+    // Where the wall time went: each part timed, and together within the run's wall time.
+    let p = &v["profile"];
+    let timed: f64 = ["dynamics_s", "render_s", "vision_s", "controller_s", "logging_s"]
+        .iter()
+        .map(|k| {
+            let t = p[k].as_f64().unwrap();
+            assert!(t > 0.0, "{k}: {text}");
+            t
+        })
+        .sum();
+    assert!(timed <= v["wall_time_s"].as_f64().unwrap(), "{text}");
     assert!(v["tape_distance_mean_m"].as_f64().unwrap() < 0.03, "{text}");
     // The robot walked the 1.99 m edge.
     assert!(v["distance_m"].as_f64().unwrap() > 1.5, "{text}");
@@ -1181,6 +1192,15 @@ fn plot_draws_the_course_and_the_path_from_a_log() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    // The mission's estimate is logged with every truth sample, and drawn beneath it.
+    let said = String::from_utf8_lossy(&out.stdout);
+    let count = |what: &str| -> u64 {
+        let words: Vec<&str> = said.split_whitespace().collect();
+        let i = words.iter().position(|w| w.starts_with(what)).unwrap();
+        words[i - 1].parse().unwrap()
+    };
+    assert!(count("path") > 100, "{said}");
+    assert_eq!(count("path"), count("estimated"), "{said}");
     let img = image::open(&png).unwrap().to_rgb8();
     // The test course's floor spans −0.2…4.3 m by −0.2…3.2 m, plus 0.2 m of margin each side.
     assert_eq!((img.width(), img.height()), (490, 380));
@@ -1334,6 +1354,13 @@ fn a_small_campaign_is_judged_by_the_truth_reproducible_and_resumable() {
         // The machine's time and the output directory's name are no part of the result.
         for r in &mut v {
             r["wall_time_s"] = 0.0.into();
+            // Where the wall time went: present, and the machine's.
+            let profile = r
+                .as_object_mut()
+                .unwrap()
+                .remove("profile")
+                .expect("a row has its profile");
+            assert!(profile["dynamics_s"].as_f64().unwrap() > 0.0, "{profile}");
             let cmd = r["command"]
                 .as_str()
                 .unwrap()

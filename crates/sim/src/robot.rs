@@ -2,6 +2,8 @@
 //! or the rapier model) stepped through each control period, and the camera rendering the
 //! course at its own frame rate.
 
+use std::time::{Duration, Instant};
+
 use hexapod_kinematics::{ImageFrame, JointAngles, RobotIo};
 use hexapod_nav::Course;
 
@@ -22,6 +24,9 @@ pub struct SimulatedRobot<M: Dynamics = ThesisModel> {
     frame: ImageFrame,
     frame_index: u64,
     next_frame_s: f64,
+    /// Wall time spent stepping the dynamics and rendering the camera, so far.
+    pub dynamics_time: Duration,
+    pub render_time: Duration,
 }
 
 impl<M: Dynamics> SimulatedRobot<M> {
@@ -35,6 +40,8 @@ impl<M: Dynamics> SimulatedRobot<M> {
             frame: ImageFrame::default(),
             frame_index: 0,
             next_frame_s: 0.0,
+            dynamics_time: Duration::ZERO,
+            render_time: Duration::ZERO,
         }
     }
 
@@ -50,6 +57,7 @@ impl<M: Dynamics> SimulatedRobot<M> {
     fn render_due(&mut self) {
         let t = self.model.state().time_s;
         if t + 1e-12 >= self.next_frame_s {
+            let started = Instant::now();
             let s = *self.model.state();
             let floor = self.model.floor_z_m();
             self.renderer.render(
@@ -62,6 +70,7 @@ impl<M: Dynamics> SimulatedRobot<M> {
             self.frame.time_s = t;
             self.frame_index += 1;
             self.next_frame_s += self.frame_period_s;
+            self.render_time += started.elapsed();
         }
     }
 }
@@ -72,9 +81,11 @@ impl<M: Dynamics> RobotIo for SimulatedRobot<M> {
     fn command(&mut self, targets: &JointAngles) -> Result<(), SimError> {
         self.render_due();
         let steps = (self.control_period_s / self.model.dt_s()).round().max(1.0) as u64;
+        let started = Instant::now();
         for _ in 0..steps {
             self.model.step(targets)?;
         }
+        self.dynamics_time += started.elapsed();
         self.render_due();
         Ok(())
     }
