@@ -27,7 +27,6 @@ def rows_of(out: Path) -> list:
     for r in rows:
         r["wall_time_s"] = 0.0
         r.pop("profile", None)  # where the wall time went: the machine's, not the result
-        r.pop("profile", None)  # where the wall time went: the machine's, not the result
         r["command"] = r["command"].replace(str(out), "DIR")
     return rows
 
