@@ -26,7 +26,7 @@ if [ ! -x "$venv/bin/python" ]; then
 fi
 "$venv/bin/python" -m pip install --quiet --disable-pip-version-check \
     mcap jsonschema numpy pytest "maturin>=1.16,<2" nbclient nbformat ipykernel matplotlib protobuf \
-    pandas "ray==2.60.0"
+    pandas "ray[tune]==2.60.0"
 log=target/test-mission.mcap
 cargo run --locked --quiet -- --sim --course config/test_course.toml --goals 1 --dt 0.002 \
     --quiet --log "$log" --summary target/test-mission.json

@@ -3,7 +3,8 @@
 
 use hexapod_gait::{GaitConfig, Generator, Solver, SwingProfile, constraints::extremes};
 use hexapod_kinematics::GaitCommand;
-use hexapod_sim::gait_optimization::{self as opt, WalkSpec};
+use hexapod_sim::ModelKind;
+use hexapod_sim::gait_optimization::{self as opt, Candidate, Floor, Reference, WalkSpec};
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
@@ -18,6 +19,10 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(profile, m)?)?;
     m.add_function(wrap_pyfunction!(measure_profile, m)?)?;
     m.add_function(wrap_pyfunction!(optimize, m)?)?;
+    m.add_function(wrap_pyfunction!(default_gait_toml, m)?)?;
+    m.add_function(wrap_pyfunction!(search_floors, m)?)?;
+    m.add_function(wrap_pyfunction!(search_reference, m)?)?;
+    m.add_function(wrap_pyfunction!(search_evaluate, m)?)?;
     Ok(())
 }
 
@@ -235,4 +240,94 @@ fn optimize(
         .detach(|| opt::optimize(&r, &cfg, &w, max_evals, |_, _| {}))
         .map_err(err)?;
     serde_json::to_string(&report).map_err(err)
+}
+
+/// The built-in gait settings' text (`config/gait.toml`).
+#[pyfunction]
+fn default_gait_toml() -> &'static str {
+    hexapod_gait::DEFAULT_GAIT_TOML
+}
+
+fn json_arg<T: serde::de::DeserializeOwned>(what: &str, text: &str) -> PyResult<T> {
+    serde_json::from_str(text).map_err(|e| PyValueError::new_err(format!("{what}: {e}")))
+}
+
+/// The floors a gait search measures on by default on `model` ("thesis" or "rapier"): JSON
+/// text of a list of `{model, friction, friction_coefficient, viscous_friction_scale}`.
+#[pyfunction]
+#[pyo3(signature = (model="thesis"))]
+fn search_floors(model: &str) -> PyResult<String> {
+    let kind = match model {
+        "thesis" => ModelKind::Thesis,
+        "rapier" => ModelKind::Rapier,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "model: expected \"thesis\" or \"rapier\", found {other:?}"
+            )));
+        }
+    };
+    serde_json::to_string(&Floor::defaults(kind)).map_err(err)
+}
+
+/// Today's gait (the gait's profile and period at the seed's 0.05 m stride) on the nominal
+/// floor of each model `floors` (JSON text of a list) uses: what a search normalizes by (JSON
+/// text). Releases the GIL.
+#[pyfunction]
+#[pyo3(signature = (floors, settle_s=0.5, walk_s=4.0, dt=0.0005, control_hz=50.0, gait_toml=None, robot_toml=None))]
+#[allow(clippy::too_many_arguments)]
+fn search_reference(
+    py: Python<'_>,
+    floors: &str,
+    settle_s: f64,
+    walk_s: f64,
+    dt: f64,
+    control_hz: f64,
+    gait_toml: Option<&str>,
+    robot_toml: Option<&str>,
+) -> PyResult<String> {
+    let floors: Vec<Floor> = json_arg("floors", floors)?;
+    let r = robot(robot_toml)?;
+    let cfg = gait_config(gait_toml)?;
+    let w = walk_spec(0.05, settle_s, walk_s, dt, control_hz)?;
+    let reference = py
+        .detach(|| Reference::new(&r, &cfg, &w, &floors))
+        .map_err(err)?;
+    serde_json::to_string(&reference).map_err(err)
+}
+
+/// One candidate gait (JSON text: `{heights_m, step_m, period_s}`) walked on every floor
+/// (JSON text of a list) after standing and the stride's ramp: per floor the seed's terms, the
+/// minimum ZMP margin and the speed; the cost (the performance per metre against `reference`),
+/// the smallest margin, the mean and smallest speed, and whether it stayed stable (JSON text;
+/// infinite values as null). A walk that cannot be simulated makes it infeasible, not an
+/// error. Releases the GIL.
+#[pyfunction]
+#[pyo3(signature = (candidate, floors, reference, settle_s=0.5, walk_s=4.0, dt=0.0005, control_hz=50.0, gait_toml=None, robot_toml=None))]
+#[allow(clippy::too_many_arguments)]
+fn search_evaluate(
+    py: Python<'_>,
+    candidate: &str,
+    floors: &str,
+    reference: &str,
+    settle_s: f64,
+    walk_s: f64,
+    dt: f64,
+    control_hz: f64,
+    gait_toml: Option<&str>,
+    robot_toml: Option<&str>,
+) -> PyResult<String> {
+    let candidate: Candidate = json_arg("candidate", candidate)?;
+    let floors: Vec<Floor> = json_arg("floors", floors)?;
+    let reference: Reference = json_arg("reference", reference)?;
+    let r = robot(robot_toml)?;
+    let cfg = gait_config(gait_toml)?;
+    let w = walk_spec(
+        candidate.step_m.max(f64::MIN_POSITIVE),
+        settle_s,
+        walk_s,
+        dt,
+        control_hz,
+    )?;
+    let e = py.detach(|| opt::evaluate(&r, &cfg, &candidate, &w, &floors, &reference));
+    serde_json::to_string(&e).map_err(err)
 }

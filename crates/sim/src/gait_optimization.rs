@@ -14,10 +14,13 @@ use hexapod_gait::optimize::{Minimum, NelderMead};
 use hexapod_gait::{GaitConfig, GaitError, Generator, SwingProfile};
 use hexapod_kinematics::{GaitCommand, Robot};
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::performance::{GaitTick, Terms, WalkError, WalkMeasure, measure_walk, smoothness};
-use crate::{Dynamics, SimError, SimParams, ThesisModel};
+use crate::{
+    AnyModel, Dynamics, FrictionModel, ModelKind, RapierModel, RapierParams, SimError, SimParams,
+    ThesisModel, WorldDraw, WorldRanges,
+};
 
 /// Why a profile could not be evaluated.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -28,6 +31,8 @@ pub enum OptimizeError {
     Sim(#[from] SimError),
     #[error(transparent)]
     Walk(#[from] WalkError),
+    #[error("stride: expected a value > 0 m per step, found {0}")]
+    Step(f64),
     #[error("{what}: {source}")]
     In {
         what: &'static str,
@@ -300,6 +305,323 @@ pub fn optimize(
     })
 }
 
+/// A floor a candidate gait is measured on: the dynamic model and its feet's friction.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Floor {
+    pub model: ModelKind,
+    /// The thesis model's friction law (rapier's feet are always Coulomb).
+    pub friction: FrictionModel,
+    /// Coulomb μ of the feet (stick–slip on the thesis model, and rapier).
+    pub friction_coefficient: f64,
+    /// The scale of the viscous friction c₂ (viscous on the thesis model).
+    pub viscous_friction_scale: f64,
+}
+
+impl Floor {
+    /// The nominal floor of `model`: the seed's viscous friction (thesis) or μ = 0.6 (rapier).
+    pub fn nominal(model: ModelKind) -> Floor {
+        let w = WorldDraw::nominal(FrictionModel::Viscous);
+        Floor {
+            model,
+            friction: w.friction,
+            friction_coefficient: w.friction_coefficient,
+            viscous_friction_scale: w.viscous_friction_scale,
+        }
+    }
+
+    /// The floors a search measures on by default: on `model`, both friction laws (the thesis
+    /// model), μ at both ends and the middle of the campaign's range (0.45, 0.6, 0.9) and the
+    /// viscous friction ±20 % ([`crate::WorldRanges`]); rapier: μ 0.45, 0.6 and 0.9.
+    pub fn defaults(model: ModelKind) -> Vec<Floor> {
+        let r = WorldRanges::default();
+        let n = Floor::nominal(model);
+        let mu = [
+            r.friction_coefficient[0],
+            n.friction_coefficient,
+            r.friction_coefficient[1],
+        ];
+        let coulomb = mu.map(|m| Floor {
+            friction: FrictionModel::StickSlip,
+            friction_coefficient: m,
+            ..n
+        });
+        match model {
+            ModelKind::Rapier => coulomb.to_vec(),
+            ModelKind::Thesis => {
+                let s = r.viscous_friction_scale;
+                let viscous = [1.0, 1.0 - s, 1.0 + s].map(|v| Floor {
+                    viscous_friction_scale: v,
+                    ..n
+                });
+                viscous.into_iter().chain(coulomb).collect()
+            }
+        }
+    }
+
+    /// The plant for this floor, standing at `q0`.
+    fn model(
+        &self,
+        robot: &Robot,
+        dt_s: f64,
+        q0: hexapod_kinematics::JointAngles,
+    ) -> Result<AnyModel, SimError> {
+        let mut w = WorldDraw::nominal(self.friction);
+        w.friction_coefficient = self.friction_coefficient;
+        w.viscous_friction_scale = self.viscous_friction_scale;
+        let pose = robot.standing_pose();
+        Ok(match self.model {
+            ModelKind::Thesis => {
+                let mut p = SimParams {
+                    dt_s,
+                    ..SimParams::default()
+                };
+                w.apply_thesis(&mut p);
+                AnyModel::Thesis(Box::new(ThesisModel::new(robot.clone(), p, pose, q0)?))
+            }
+            ModelKind::Rapier => {
+                // Rapier keeps its own step (its contacts need it); the ball feet stand on the
+                // floor.
+                let mut p = RapierParams::default();
+                w.apply_rapier(&mut p);
+                let mut pose = pose;
+                pose.position.z += p.foot_radius_m;
+                AnyModel::Rapier(Box::new(RapierModel::new(robot.clone(), p, &[], pose, q0)?))
+            }
+        })
+    }
+}
+
+/// A gait the search tries: the swing profile's knots, the stride and the cycle period.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Candidate {
+    /// Swing knots, m above the ground (as `[swing] heights`).
+    pub heights_m: Vec<f64>,
+    /// Stride, m per step (a tripod walks two strides per cycle).
+    pub step_m: f64,
+    /// One full cycle of the pattern, s (`period_s`).
+    pub period_s: f64,
+}
+
+impl Candidate {
+    /// Today's gait: `gait`'s swing profile and period at the seed's 0.05 m stride.
+    pub fn today(gait: &GaitConfig) -> Candidate {
+        Candidate {
+            heights_m: gait.swing.heights.clone(),
+            step_m: WalkSpec::default().step_m,
+            period_s: gait.period_s,
+        }
+    }
+
+    /// `gait` with this candidate's swing profile and period, validated.
+    pub fn gait(&self, gait: &GaitConfig) -> Result<GaitConfig, OptimizeError> {
+        let mut cfg = gait.clone();
+        cfg.swing = SwingProfile {
+            heights: self.heights_m.clone(),
+        };
+        cfg.period_s = self.period_s;
+        cfg.validate("the candidate gait")?;
+        if !(self.step_m.is_finite() && self.step_m > 0.0) {
+            return Err(OptimizeError::Step(self.step_m));
+        }
+        Ok(cfg)
+    }
+}
+
+/// A candidate measured on one floor: the seed's terms over a steady walk and the ground
+/// truth's speed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FloorMeasure {
+    pub floor: Floor,
+    pub walk: WalkMeasure,
+    /// Distance moved over the measured walk per second, m/s (the ground truth).
+    pub speed_m_s: f64,
+}
+
+/// Walk `candidate` on `floor`: stand for `w.settle_s`, ramp the stride up from standing at the
+/// gait's `max_step_change_m_per_s` (not measured: the mission starts and stops the same way
+/// whatever the gait), then measure `w.walk_s` of steady walking (`w.step_m` is not used: the
+/// candidate's stride is). Thesis steps are `w.dt_s`; rapier keeps its own.
+pub fn measure_on(
+    robot: &Robot,
+    gait: &GaitConfig,
+    candidate: &Candidate,
+    w: &WalkSpec,
+    floor: &Floor,
+) -> Result<FloorMeasure, OptimizeError> {
+    let cfg = candidate.gait(gait)?;
+    let mut generator = Generator::new(robot, &cfg)?;
+    let q0 = generator.output().joints;
+    let mut model = floor.model(robot, w.dt_s, q0)?;
+    model.run_for(&q0, w.settle_s)?;
+    let period = 1.0 / w.control_hz;
+    let sub = (period / model.dt_s()).round().max(1.0) as usize;
+    let cmd = GaitCommand::forward(candidate.step_m);
+    // The ramp, and one cycle more for the feet to reach their steady stride.
+    let ramp_s = candidate.step_m / cfg.max_step_change_m_per_s.max(1e-9) + cfg.period_s;
+    for _ in 0..(ramp_s / period).ceil() as usize {
+        let q = generator.step(&cmd, period)?.joints;
+        for _ in 0..sub {
+            model.step(&q)?;
+        }
+    }
+    let ticks = (w.walk_s / period).round() as usize;
+    let mut m = measure_walk(&mut model, period, ticks, || {
+        let g = generator.step(&cmd, period).map_err(|e| e.to_string())?;
+        Ok(GaitTick {
+            joints: g.joints,
+            swinging: g.swinging,
+            moved: g.body_moved,
+        })
+    })?;
+    m.terms.smoothness = smoothness(&candidate.heights_m);
+    Ok(FloorMeasure {
+        floor: *floor,
+        walk: m,
+        speed_m_s: m.moved_m / (ticks as f64 * period),
+    })
+}
+
+/// What the search compares candidates by: the seed's performance function per metre walked,
+/// normalized by today's gait on each model's nominal floor.
+///
+/// The seed compared swing profiles at one stride and period, over walks of the same length;
+/// once the stride and the period vary, walks of the same duration cover different distances,
+/// and most terms (stability, clearance, torques: integrals over time; impact and tangential
+/// forces: sums over steps) grow with the time taken. Per metre, a faster gait is charged for
+/// what it costs, not for arriving sooner.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Reference {
+    /// Today's gait on the nominal floor of each model the floors use.
+    pub thesis: Option<ModelReference>,
+    pub rapier: Option<ModelReference>,
+    pub candidate: Candidate,
+}
+
+/// Today's gait on one model's nominal floor.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelReference {
+    /// The weights k (eqs. 19.12–19.18), in [`Terms::NAMES`] order.
+    pub weights: [f64; 7],
+    /// The weighted total (eq. 19.11) per metre walked.
+    pub per_m: f64,
+}
+
+impl Reference {
+    /// Today's gait (`gait`'s profile and period, the seed's stride) walked on the nominal floor
+    /// of each model in `floors`.
+    pub fn new(
+        robot: &Robot,
+        gait: &GaitConfig,
+        w: &WalkSpec,
+        floors: &[Floor],
+    ) -> Result<Reference, OptimizeError> {
+        let candidate = Candidate::today(gait);
+        let of = |kind: ModelKind| -> Result<Option<ModelReference>, OptimizeError> {
+            if !floors.iter().any(|f| f.model == kind) {
+                return Ok(None);
+            }
+            let m = measure_on(robot, gait, &candidate, w, &Floor::nominal(kind))
+                .map_err(|e| e.during("today's gait (the reference)"))?;
+            let k = Terms::weights_for(&m.walk.terms);
+            Ok(Some(ModelReference {
+                weights: k.to_array(),
+                per_m: m.walk.terms.weighted(&k).total() / m.walk.moved_m,
+            }))
+        };
+        Ok(Reference {
+            thesis: of(ModelKind::Thesis)?,
+            rapier: of(ModelKind::Rapier)?,
+            candidate,
+        })
+    }
+
+    fn of(&self, kind: ModelKind) -> Option<&ModelReference> {
+        match kind {
+            ModelKind::Thesis => self.thesis.as_ref(),
+            ModelKind::Rapier => self.rapier.as_ref(),
+        }
+    }
+}
+
+/// A candidate measured on every floor.
+#[derive(Debug, Clone, Serialize)]
+pub struct Evaluation {
+    pub candidate: Candidate,
+    /// Per floor, in the order given; None where the walk could not be simulated.
+    pub floors: Vec<Option<FloorMeasure>>,
+    /// Why a floor's walk could not be simulated (the first such).
+    pub error: Option<String>,
+    /// The mean over floors of the performance per metre, relative to today's gait (1: as
+    /// good); infinite where a walk failed or did not move.
+    pub cost: f64,
+    /// The smallest ZMP margin on any floor, m (−∞ where a walk failed).
+    pub zmp_margin_min_m: f64,
+    /// The mean and the smallest speed over the floors, m/s.
+    pub speed_m_s: f64,
+    pub speed_min_m_s: f64,
+    /// The stability constraint: the ZMP margin positive throughout every floor's walk.
+    pub stable: bool,
+}
+
+/// Measure `candidate` on every floor, one after the other (a search runs candidates in
+/// parallel). A walk that cannot be simulated makes the candidate infeasible, not an error.
+pub fn evaluate(
+    robot: &Robot,
+    gait: &GaitConfig,
+    candidate: &Candidate,
+    w: &WalkSpec,
+    floors: &[Floor],
+    reference: &Reference,
+) -> Evaluation {
+    let mut error = None;
+    let measured: Vec<Option<FloorMeasure>> = floors
+        .iter()
+        .map(|f| match measure_on(robot, gait, candidate, w, f) {
+            Ok(m) => Some(m),
+            Err(e) => {
+                error.get_or_insert_with(|| e.to_string());
+                None
+            }
+        })
+        .collect();
+    let mut cost = 0.0;
+    let mut margin = f64::INFINITY;
+    let (mut speed, mut speed_min) = (0.0, f64::INFINITY);
+    for (m, f) in measured.iter().zip(floors) {
+        let Some(m) = m else {
+            cost = f64::INFINITY;
+            margin = f64::NEG_INFINITY;
+            speed_min = 0.0;
+            continue;
+        };
+        cost += match reference.of(f.model) {
+            Some(r) if m.walk.moved_m > 1e-6 && r.per_m > 0.0 => {
+                let k = Terms::from_array(r.weights);
+                m.walk.terms.weighted(&k).total() / m.walk.moved_m / r.per_m
+            }
+            _ => f64::INFINITY,
+        };
+        margin = margin.min(m.walk.zmp_margin_min_m);
+        speed += m.speed_m_s;
+        speed_min = speed_min.min(m.speed_m_s);
+    }
+    let n = floors.len().max(1) as f64;
+    Evaluation {
+        candidate: candidate.clone(),
+        floors: measured,
+        error,
+        cost: cost / n,
+        zmp_margin_min_m: margin,
+        speed_m_s: speed / n,
+        speed_min_m_s: if floors.is_empty() { 0.0 } else { speed_min },
+        stable: margin > 0.0 && margin.is_finite(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -327,6 +649,83 @@ mod tests {
         assert!(r.optimized.zmp_margin_min_m > 0.0, "{r}");
         let again = measure(&robot, &gait, &r.heights_m, &walk).unwrap();
         assert_eq!(again, r.optimized, "the evaluation is deterministic");
+    }
+
+    #[test]
+    fn todays_gait_walks_at_its_strides_per_period_on_every_default_floor() {
+        let robot = Robot::seed();
+        let gait = GaitConfig::default_gait();
+        // The mission's step (at 2 ms the thesis model's contacts are coarse enough to
+        // stumble on the stiffer viscous floor).
+        let walk = WalkSpec {
+            dt_s: 0.0005,
+            ..WalkSpec::default()
+        };
+        let floors = Floor::defaults(ModelKind::Thesis);
+        // Both friction laws, μ across the campaign's range, viscous friction ±20 %.
+        assert!(floors.iter().any(|f| f.friction == FrictionModel::Viscous));
+        assert!(
+            floors
+                .iter()
+                .any(|f| f.friction == FrictionModel::StickSlip)
+        );
+        let mu: Vec<f64> = floors.iter().map(|f| f.friction_coefficient).collect();
+        assert!(mu.contains(&0.45) && mu.contains(&0.9), "{mu:?}");
+        let reference = Reference::new(&robot, &gait, &walk, &floors).unwrap();
+        assert!(reference.rapier.is_none());
+        let today = Candidate::today(&gait);
+        let e = evaluate(&robot, &gait, &today, &walk, &floors, &reference);
+        assert_eq!(e.error, None);
+        // A tripod moves the body one stride per half cycle: 2 × 0.05 m per 1 s.
+        let nominal = 2.0 * today.step_m / today.period_s;
+        for m in e.floors.iter().flatten() {
+            assert!((m.speed_m_s - nominal).abs() < 0.2 * nominal, "{m:?}");
+        }
+        // Twice the period, half the speed (shorter periods run into the joints' speed limit:
+        // at 0.5 s the body makes 0.075 m/s, not 0.2).
+        let slow = Candidate {
+            period_s: 2.0,
+            ..today.clone()
+        };
+        let s = measure_on(&robot, &gait, &slow, &walk, &floors[0]).unwrap();
+        let quick = e.floors[0].unwrap().speed_m_s;
+        assert!(
+            (s.speed_m_s / quick - 0.5).abs() < 0.05,
+            "{} vs {quick}",
+            s.speed_m_s
+        );
+    }
+
+    #[test]
+    fn a_candidate_that_cannot_walk_is_infeasible_not_an_error() {
+        let robot = Robot::seed();
+        let gait = GaitConfig::default_gait();
+        let walk = WalkSpec::default();
+        let floors = vec![Floor::nominal(ModelKind::Thesis)];
+        let reference = Reference::new(&robot, &gait, &walk, &floors).unwrap();
+        for bad in [
+            Candidate {
+                heights_m: vec![0.02, -0.01],
+                step_m: 0.05,
+                period_s: 1.0,
+            },
+            Candidate {
+                heights_m: vec![0.02],
+                step_m: f64::NAN,
+                period_s: 1.0,
+            },
+            Candidate {
+                heights_m: vec![0.02],
+                step_m: 0.05,
+                period_s: 0.0,
+            },
+        ] {
+            let e = evaluate(&robot, &gait, &bad, &walk, &floors, &reference);
+            assert!(
+                e.error.is_some() && !e.stable && e.cost.is_infinite(),
+                "{e:?}"
+            );
+        }
     }
 
     #[test]
