@@ -4,7 +4,7 @@
 use hexapod_gait::{GaitConfig, Generator, Solver, SwingProfile, constraints::extremes};
 use hexapod_kinematics::GaitCommand;
 use hexapod_sim::ModelKind;
-use hexapod_sim::gait_optimization::{self as opt, Candidate, Floor, Reference, WalkSpec};
+use hexapod_sim::gait_optimization::{self as opt, Bounds, Candidate, Floor, Reference, WalkSpec};
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
@@ -23,6 +23,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(search_floors, m)?)?;
     m.add_function(wrap_pyfunction!(search_reference, m)?)?;
     m.add_function(wrap_pyfunction!(search_evaluate, m)?)?;
+    m.add_function(wrap_pyfunction!(search_refine, m)?)?;
     Ok(())
 }
 
@@ -330,4 +331,41 @@ fn search_evaluate(
     )?;
     let e = py.detach(|| opt::evaluate(&r, &cfg, &candidate, &w, &floors, &reference));
     serde_json::to_string(&e).map_err(err)
+}
+
+/// Nelder–Mead from `start` (a candidate, JSON text) toward the fastest walk stable on every
+/// floor, inside `bounds` (JSON text: `{knot_m, step_m, period_s}`, each `[lo, hi]`), with at
+/// most `max_evals` evaluations (more by at most the first simplex's) run in parallel on this
+/// machine's threads: every evaluation, in order (JSON text of a list, as
+/// `search_evaluate`'s). Releases the GIL.
+#[pyfunction]
+#[pyo3(signature = (start, floors, reference, bounds, max_evals, settle_s=0.5, walk_s=4.0, dt=0.0005, control_hz=50.0, gait_toml=None, robot_toml=None))]
+#[allow(clippy::too_many_arguments)]
+fn search_refine(
+    py: Python<'_>,
+    start: &str,
+    floors: &str,
+    reference: &str,
+    bounds: &str,
+    max_evals: usize,
+    settle_s: f64,
+    walk_s: f64,
+    dt: f64,
+    control_hz: f64,
+    gait_toml: Option<&str>,
+    robot_toml: Option<&str>,
+) -> PyResult<String> {
+    let start: Candidate = json_arg("start", start)?;
+    let floors: Vec<Floor> = json_arg("floors", floors)?;
+    let reference: Reference = json_arg("reference", reference)?;
+    let bounds: Bounds = json_arg("bounds", bounds)?;
+    let r = robot(robot_toml)?;
+    let cfg = gait_config(gait_toml)?;
+    let w = walk_spec(0.05, settle_s, walk_s, dt, control_hz)?;
+    let all = py.detach(|| {
+        opt::refine(
+            &r, &cfg, &start, &w, &floors, &reference, &bounds, max_evals,
+        )
+    });
+    serde_json::to_string(&all).map_err(err)
 }

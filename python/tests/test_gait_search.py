@@ -65,13 +65,31 @@ def test_the_local_search_is_reproducible_and_keeps_todays_gait_first():
     assert ((t["step_m"][1:] >= lo) & (t["step_m"][1:] <= hi)).all()
     assert a["best"]["trial"] == int(t["loss"].idxmin())
     assert (t["stable"] == (t["zmp_margin_min_m"] > 0)).all()
-    # With one candidate validated, the fastest is the fastest stable trial, if rapier keeps
-    # it stable too.
+    # With one candidate validated, the fastest is the fastest stable trial, walked on rapier.
     f = a["fastest"]
+    assert (f is None) == (not t["stable"].any())
     if f is not None:
-        assert f["stable"] and f["validation"]["stable"]
+        assert f["stable"] and f["validated"] == f["validation"]["stable"]
         assert f["speed_m_s"] == t[t["stable"]]["speed_m_s"].max()
         assert f["validation"]["floors"][0]["floor"]["model"] == "rapier"
+
+
+def test_a_refinement_follows_the_random_stage_inside_the_space():
+    space = {"step_m": (0.04, 0.06), "period_s": (0.9, 1.3)}
+    r = gait.search(trials=3, seed=2, floor_list=gait.floors()[:1], space=space, refine=10,
+                    validate_top=0)
+    t = r["trials"]
+    refined = t[t["stage"] == "refine"]
+    assert len(t[t["stage"] == "random"]) == 3 and 10 <= len(refined) <= 10 + 8
+    assert refined["step_m"].between(0.04, 0.06).all()
+    assert refined["period_s"].between(0.9, 1.3).all()
+    # The refinement starts from the fastest stable trial (or, with none, the least unstable).
+    first = t[t["stage"] == "random"]
+    ok = first[first["stable"]]
+    start = (ok.loc[ok["speed_m_s"].idxmax()] if len(ok)
+             else first.loc[first["zmp_margin_min_m"].idxmax()])
+    assert refined.iloc[0]["step_m"] == pytest.approx(start["step_m"], abs=1e-12)
+    assert refined.iloc[0]["period_s"] == pytest.approx(start["period_s"], abs=1e-12)
 
 
 def test_ray_tune_trials_measure_what_the_local_evaluation_does():

@@ -622,6 +622,114 @@ pub fn evaluate(
     }
 }
 
+/// The box a refinement stays in: each knot's height, the stride and the period, `[lo, hi]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Bounds {
+    pub knot_m: [f64; 2],
+    pub step_m: [f64; 2],
+    pub period_s: [f64; 2],
+}
+
+impl Bounds {
+    fn axis(&self, i: usize, knots: usize) -> [f64; 2] {
+        if i < knots {
+            self.knot_m
+        } else if i == knots {
+            self.step_m
+        } else {
+            self.period_s
+        }
+    }
+
+    /// The candidate at `x`, each coordinate a fraction of its axis, clamped into the box.
+    fn candidate(&self, x: &[f64], knots: usize) -> Candidate {
+        let at = |i: usize| {
+            let [lo, hi] = self.axis(i, knots);
+            lo + x[i].clamp(0.0, 1.0) * (hi - lo)
+        };
+        Candidate {
+            heights_m: (0..knots).map(at).collect(),
+            step_m: at(knots),
+            period_s: at(knots + 1),
+        }
+    }
+
+    fn fractions(&self, c: &Candidate) -> Vec<f64> {
+        let knots = c.heights_m.len();
+        let v = c.heights_m.iter().chain([&c.step_m, &c.period_s]);
+        v.enumerate()
+            .map(|(i, v)| {
+                let [lo, hi] = self.axis(i, knots);
+                if hi > lo { (v - lo) / (hi - lo) } else { 0.0 }
+            })
+            .collect()
+    }
+}
+
+/// Refine `start` toward the fastest walk that keeps the ZMP margin positive on every floor:
+/// Nelder–Mead (as the seed's optimization) in the box `bounds`, scaled to fractions of each
+/// axis, minimizing the negated mean speed of a stable candidate, or for an unstable one a cost
+/// above any stable one's that grows with how far its margin went below zero. Every evaluation
+/// is returned, in order (the caller picks the fastest stable); batches run in parallel
+/// (rayon). At most `max_evals` evaluations, more by at most the first simplex's.
+#[allow(clippy::too_many_arguments)]
+pub fn refine(
+    robot: &Robot,
+    gait: &GaitConfig,
+    start: &Candidate,
+    w: &WalkSpec,
+    floors: &[Floor],
+    reference: &Reference,
+    bounds: &Bounds,
+    max_evals: usize,
+) -> Vec<Evaluation> {
+    let knots = start.heights_m.len();
+    let score = |e: &Evaluation| {
+        if e.stable {
+            -e.speed_m_s / 0.1
+        } else if e.zmp_margin_min_m.is_finite() {
+            1.0 - 100.0 * e.zmp_margin_min_m
+        } else {
+            1e3
+        }
+    };
+    let mut all: Vec<Evaluation> = Vec::new();
+    let nm = NelderMead {
+        initial_step: 0.1,
+        f_tol: 1e-4,
+        x_tol: 1e-3,
+        max_evals: max_evals.max(1),
+    };
+    let speculate = if rayon::current_num_threads() >= 2 {
+        2
+    } else {
+        1
+    };
+    nm.minimize_batch(
+        |xs: &[Vec<f64>], out: &mut Vec<f64>| {
+            let evals: Vec<Evaluation> = xs
+                .par_iter()
+                .map(|x| {
+                    evaluate(
+                        robot,
+                        gait,
+                        &bounds.candidate(x, knots),
+                        w,
+                        floors,
+                        reference,
+                    )
+                })
+                .collect();
+            out.extend(evals.iter().map(score));
+            all.extend(evals);
+        },
+        &bounds.fractions(start),
+        speculate,
+    );
+    all
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -725,6 +833,44 @@ mod tests {
                 e.error.is_some() && !e.stable && e.cost.is_infinite(),
                 "{e:?}"
             );
+        }
+    }
+
+    #[test]
+    fn a_refinement_stays_in_its_box_and_never_returns_less_than_it_walked() {
+        let robot = Robot::seed();
+        let gait = GaitConfig::default_gait();
+        let walk = WalkSpec {
+            walk_s: 2.0,
+            ..WalkSpec::default()
+        };
+        let floors = vec![Floor::nominal(ModelKind::Thesis)];
+        let reference = Reference::new(&robot, &gait, &walk, &floors).unwrap();
+        let bounds = Bounds {
+            knot_m: [0.005, 0.05],
+            step_m: [0.03, 0.06],
+            period_s: [0.8, 1.2],
+        };
+        let start = Candidate::today(&gait);
+        let all = refine(
+            &robot, &gait, &start, &walk, &floors, &reference, &bounds, 12,
+        );
+        // The first simplex (n + 1 = 8 points) and at least one iteration.
+        assert!(all.len() >= 9 && all.len() <= 12 + 8, "{}", all.len());
+        let first = &all[0].candidate;
+        assert!((first.step_m - start.step_m).abs() < 1e-12, "{first:?}");
+        assert!((first.period_s - start.period_s).abs() < 1e-12, "{first:?}");
+        for e in &all {
+            let c = &e.candidate;
+            assert!(c.step_m >= 0.03 && c.step_m <= 0.06, "{c:?}");
+            assert!(c.period_s >= 0.8 && c.period_s <= 1.2, "{c:?}");
+            assert!(
+                c.heights_m.iter().all(|h| (0.005..=0.05).contains(h)),
+                "{c:?}"
+            );
+            // Each evaluation is the candidate's own (deterministic) measure.
+            let again = evaluate(&robot, &gait, c, &walk, &floors, &reference);
+            assert_eq!(again.speed_m_s, e.speed_m_s);
         }
     }
 

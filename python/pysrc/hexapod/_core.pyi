@@ -51,6 +51,10 @@ def search_reference(floors: str, settle_s: float = ..., walk_s: float = ..., dt
 def search_evaluate(candidate: str, floors: str, reference: str, settle_s: float = ...,
                     walk_s: float = ..., dt: float = ..., control_hz: float = ...,
                     gait_toml: Optional[str] = ..., robot_toml: Optional[str] = ...) -> str: ...
+def search_refine(start: str, floors: str, reference: str, bounds: str, max_evals: int,
+                  settle_s: float = ..., walk_s: float = ..., dt: float = ...,
+                  control_hz: float = ..., gait_toml: Optional[str] = ...,
+                  robot_toml: Optional[str] = ...) -> str: ...
 def optimize(max_evals: int = ..., step: float = ..., settle_s: float = ...,
              walk_s: float = ..., dt: float = ..., control_hz: float = ...,
              gait_toml: Optional[str] = ..., robot_toml: Optional[str] = ...) -> str: ...

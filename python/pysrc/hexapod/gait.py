@@ -264,9 +264,9 @@ def _check_space(space: Optional[dict]) -> dict:
     return s
 
 
-def _row(trial: int, e: dict) -> dict:
+def _row(trial: int, e: dict, stage: str) -> dict:
     c = e["candidate"]
-    return {"trial": trial, "heights_m": c["heights_m"], "step_m": c["step_m"],
+    return {"trial": trial, "stage": stage, "heights_m": c["heights_m"], "step_m": c["step_m"],
             "period_s": c["period_s"], "loss": loss(e), "cost": e["cost"],
             "zmp_margin_min_m": e["zmp_margin_min_m"], "speed_m_s": e["speed_m_s"],
             "speed_min_m_s": e["speed_min_m_s"], "stable": e["stable"], "error": e["error"]}
@@ -277,7 +277,7 @@ def search(trials: int = 64, backend: str = "local", address: Optional[str] = No
            space: Optional[dict] = None, validate_on: Optional[Sequence[dict]] = None,
            validate_top: int = 3, settle_s: float = 0.5, walk_s: float = 4.0, dt: float = 0.0005,
            control_hz: float = 50.0, gait_toml: Optional[str] = None,
-           robot_toml: Optional[str] = None, search_alg=None) -> dict:
+           robot_toml: Optional[str] = None, search_alg=None, refine: int = 0) -> dict:
     """Search the swing knots, the stride and the period for the gait that minimizes the seed's
     performance function per metre (:func:`evaluate`'s ``cost``) with the ZMP margin positive
     on every floor (:func:`loss`), over ``trials`` candidates; today's gait is the first.
@@ -288,11 +288,21 @@ def search(trials: int = 64, backend: str = "local", address: Optional[str] = No
     random search (``seed``) or the ``search_alg`` given (any Tune searcher). ``floor_list``
     defaults to :func:`floors` (the thesis model); ``space`` narrows :data:`SPACE`.
 
-    The ``validate_top`` fastest stable candidates are walked again on ``validate_on`` (default
-    :func:`floors` of rapier); ``fastest`` is the fastest of them stable there too.
+    With ``refine=N``, up to N more candidates (a few more: the first simplex is whole) follow
+    on this machine's threads: Nelder–Mead inside the space from the fastest stable candidate
+    (or, with none, the one whose margin went least below zero) toward the fastest walk that
+    stays stable on every floor.
 
-    Returns ``trials`` (a pandas DataFrame, or a list of dicts without pandas: candidate,
-    loss, cost, margin, speeds, stable, error), ``best`` (the lowest loss), ``today`` (today's
+    The ``validate_top`` fastest stable candidates are walked again on ``validate_on`` (default
+    :func:`floors` of rapier); ``fastest`` is the fastest of them stable there too
+    (``validated``), or with none the fastest stable one (``validated`` False), with its
+    ``validation``. Rapier's ZMP is the feet's centre of pressure, which cannot leave the
+    support polygon: its margin's minimum is 0 whenever the load rests on two feet, so on rapier
+    compare the time spent at zero margin (the ``stability`` term, 10 per second) instead.
+
+    Returns ``trials`` (a pandas DataFrame, or a list of dicts without pandas: its stage,
+    "random" or "refine", the candidate, loss, cost, margin, speeds, stable, error), ``best``
+    (the lowest loss), ``today`` (today's
     gait's evaluation), ``fastest`` (with its ``validation``, or None), ``reference`` and
     ``floors``.
     """
@@ -315,19 +325,36 @@ def search(trials: int = 64, backend: str = "local", address: Optional[str] = No
     else:
         evals = _on_tune(trials, sp, knots, today, fl, ref, walk, jobs, address, seed,
                          search_alg)
-    rows = [_row(i, e) for i, e in enumerate(evals)]
+    stages = ["random"] * len(evals)
+    if refine > 0:
+        ok = [e for e in evals if e["stable"]]
+        start = (max(ok, key=lambda e: e["speed_m_s"]) if ok
+                 else max(evals, key=lambda e: e["zmp_margin_min_m"]))["candidate"]
+        bounds = {"knot_m": list(sp["knot_m"]), "step_m": list(sp["step_m"]),
+                  "period_s": list(sp["period_s"])}
+        more = json.loads(_core.search_refine(json.dumps(start), json.dumps(fl), json.dumps(ref),
+                                              json.dumps(bounds), int(refine),
+                                              *_walk_args(walk)))
+        for e in more:
+            e["cost"] = _finite(e["cost"], float("inf"))
+            e["zmp_margin_min_m"] = _finite(e["zmp_margin_min_m"], float("-inf"))
+        evals += more
+        stages += ["refine"] * len(more)
+    rows = [_row(i, e, st) for i, (e, st) in enumerate(zip(evals, stages))]
     stable = [i for i, e in enumerate(evals) if e["stable"] and np.isfinite(e["cost"])]
     best = min(range(len(evals)), key=lambda i: rows[i]["loss"])
     fastest = None
-    if stable and validate_top > 0:
-        top = sorted(stable, key=lambda i: -evals[i]["speed_m_s"])[:validate_top]
-        vf = floors("rapier") if validate_on is None else list(validate_on)
-        vref = reference(vf, *_walk_args(walk))
-        checks = _on_threads([evals[i]["candidate"] for i in top], vf, vref, walk, jobs)
-        for i, v in zip(top, checks):
-            if v["stable"]:
-                fastest = dict(evals[i], trial=i, validation=v)
-                break
+    if stable:
+        top = sorted(stable, key=lambda i: -evals[i]["speed_m_s"])[:max(validate_top, 1)]
+        pick, check = top[0], None
+        if validate_top > 0:
+            vf = floors("rapier") if validate_on is None else list(validate_on)
+            vref = reference(vf, *_walk_args(walk))
+            checks = _on_threads([evals[i]["candidate"] for i in top], vf, vref, walk, jobs)
+            k = next((k for k, v in enumerate(checks) if v["stable"]), 0)
+            pick, check = top[k], checks[k]
+        fastest = dict(evals[pick], trial=pick, validation=check,
+                       validated=bool(check is not None and check["stable"]))
     return {"trials": _frame(rows), "best": dict(evals[best], trial=best), "today": evals[0],
             "fastest": fastest, "reference": ref, "floors": fl}
 
@@ -408,7 +435,7 @@ def _on_tune(trials, sp, knots, today, fl, ref, walk, jobs, address, seed, searc
                 tune.with_resources(trial, {"cpu": 1}),
                 param_space=param_space,
                 tune_config=tune.TuneConfig(metric="loss", mode="min", num_samples=trials,
-                                            search_alg=alg),
+                                            search_alg=alg, reuse_actors=True),
                 run_config=tune.RunConfig(storage_path=storage, name="gait-search",
                                           verbose=0),
             )
