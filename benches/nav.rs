@@ -95,6 +95,7 @@ fn nav(c: &mut Criterion) {
         turned_rad: 0.0,
         line_end: None,
         floor_rgb: None,
+        exits: Default::default(),
     };
     // Into the follow along A (12.1 m): every tick is then a line-tracking tick.
     for _ in 0..10 {

@@ -266,14 +266,20 @@ fn sim_mission_on_the_test_course_reaches_its_goal_and_writes_the_summary() {
     assert_eq!(v["goals_reached"], 1);
     // Where the wall time went: each part timed, and together within the run's wall time.
     let p = &v["profile"];
-    let timed: f64 = ["dynamics_s", "render_s", "vision_s", "controller_s", "logging_s"]
-        .iter()
-        .map(|k| {
-            let t = p[k].as_f64().unwrap();
-            assert!(t > 0.0, "{k}: {text}");
-            t
-        })
-        .sum();
+    let timed: f64 = [
+        "dynamics_s",
+        "render_s",
+        "vision_s",
+        "controller_s",
+        "logging_s",
+    ]
+    .iter()
+    .map(|k| {
+        let t = p[k].as_f64().unwrap();
+        assert!(t > 0.0, "{k}: {text}");
+        t
+    })
+    .sum();
     assert!(timed <= v["wall_time_s"].as_f64().unwrap(), "{text}");
     assert!(v["tape_distance_mean_m"].as_f64().unwrap() < 0.03, "{text}");
     // The robot walked the 1.99 m edge.

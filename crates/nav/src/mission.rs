@@ -18,13 +18,14 @@
 use std::sync::Arc;
 
 use hexapod_kinematics::GaitCommand;
-use hexapod_kinematics::nalgebra::Vector2;
+use hexapod_kinematics::nalgebra::{Matrix2, Rotation2, Vector2};
 use thiserror::Error;
 
 use crate::astar::{Graph, PlanError, Route};
 use crate::course::{Bend, Course, EdgeKind, Material, Traversal, wrap_angle};
 use crate::motion::{
-    Debounce, MotionAction, MotionCommand, MotionConfig, MotionFailure, MotionManager, MotionStatus,
+    Debounce, MotionAction, MotionCommand, MotionConfig, MotionFailure, MotionManager,
+    MotionOutput, MotionStatus,
 };
 pub use crate::motion::{LinePoints, Perception};
 use crate::transfer::{
@@ -1100,7 +1101,170 @@ pub struct Mission {
     unconfirmed: Option<String>,
     floor: FloorCheck,
     rotation: RotationScale,
+    /// Dead-reckoned along the tape since the last fix that places the body along it (a
+    /// crossroad, a line's end, a bend's middle), m.
+    since_along_fix_m: f64,
+    /// The node the mission walks to first, to come back to the goal from it (see
+    /// [`DETOUR_MIN_M`]), and the goal it is for.
+    detour: Option<(usize, Goal)>,
+    detoured_for: Option<usize>,
+    /// Walking onto a crossroad seen ahead: where its tapes cross, body frame, m (from the last
+    /// frame that showed it, carried by the dead reckoning since).
+    onto: Option<Vector2<f64>>,
 }
+
+/// Onto a crossroad, the body walks straight at the junction — in whatever direction it lies,
+/// the tripod steps sideways as well as forwards — until it is within this distance of it, m.
+pub const ONTO_TOLERANCE_M: f64 = 0.015;
+/// That walk is bounded by this time, s (then the node counts as reached where the body is).
+pub const ONTO_MAX_S: f64 = 20.0;
+
+/// A goal on a line — where two tapes meet, with nothing to see — is reached by the distance
+/// along the tape, and the leg odometry errs by up to 15 % on some floors (feet that slip
+/// more or less than the gait plans). Where the estimate has been dead-reckoned further than
+/// this since the last fix along the tape, m, and the tape beyond the goal reaches a crossroad
+/// or a line's end closer than that, the robot walks on to it for a fix and comes back: the
+/// goal is claimed on the estimate from the nearer fix. (Measured on generated courses and
+/// randomized robots: claims 0.20–0.31 m off came after 1.2–3 m of dead reckoning.)
+pub const DETOUR_MIN_M: f64 = 0.9;
+/// Where a crossroad's tapes cross: from `exits`, where they leave the camera's view, and
+/// `branches`, the unit directions in which the map's tapes leave the node (all body frame, by
+/// the heading estimate), near `predicted`, where the dead reckoning puts it. Each exit is
+/// matched to the branch whose direction from the predicted junction is nearest its own
+/// (within [`JUNCTION_MAX_ANGLE_RAD`]). Two exits on opposite branches (a tape running through
+/// the crossroad) give a line through the junction, and its angle against the map's gives the
+/// view's rotation (the heading estimate's error, and the floor projection's where the camera
+/// sits off its calibration); an exit without an opposite gives the line along its branch,
+/// rotated by as much. The junction is the point nearest every line (least squares); `None`
+/// with fewer than two lines across each other, two tapes through it turned differently
+/// (by more than [`JUNCTION_MAX_SPREAD_RAD`]), or an exit farther than
+/// [`JUNCTION_MAX_RESIDUAL_M`] off its line. The matching needs the prediction nearer the
+/// junction than the exits are by several times (a few centimetres against the view's
+/// 0.15–0.3 m); the caller bounds how far the junction may be from it. The tapes are taken for straight within the
+/// view's 0.3 m of the node (the course's curves have radii of 0.5 m and more, and start away
+/// from its crossroads).
+pub fn junction_of(
+    exits: &[Vector2<f64>],
+    branches: &[Vector2<f64>],
+    predicted: Vector2<f64>,
+) -> Option<Vector2<f64>> {
+    // The exits are matched again from each estimate: one far from the prediction may be
+    // matched only once the estimate is nearer.
+    let (mut j, mut matched) = junction_from(exits, branches, predicted)?;
+    for _ in 0..3 {
+        let (next, m) = junction_from(exits, branches, j)?;
+        let settled = m == matched && (next - j).norm() < 1e-6;
+        (j, matched) = (next, m);
+        if settled {
+            break;
+        }
+    }
+    Some(j)
+}
+
+/// One estimate of [`junction_of`] from `predicted`: the junction and how many exits were
+/// matched.
+fn junction_from(
+    exits: &[Vector2<f64>],
+    branches: &[Vector2<f64>],
+    predicted: Vector2<f64>,
+) -> Option<(Vector2<f64>, usize)> {
+    let angle_of = |v: &Vector2<f64>| v.y.atan2(v.x);
+    // Exits matched to branches, one per branch.
+    let mut matched: [Option<Vector2<f64>>; 8] = [None; 8];
+    for e in exits {
+        let v = e - predicted;
+        if v.norm() < 0.03 {
+            continue;
+        }
+        let best = branches
+            .iter()
+            .take(matched.len())
+            .enumerate()
+            .map(|(k, d)| (k, wrap_angle(angle_of(&v) - angle_of(d)).abs()))
+            .min_by(|x, y| x.1.total_cmp(&y.1));
+        if let Some((k, a)) = best
+            && a <= JUNCTION_MAX_ANGLE_RAD
+            && matched[k].is_none()
+        {
+            matched[k] = Some(*e);
+        }
+    }
+    // Lines through the junction: (a point, a direction, whether it came from a pair).
+    let mut lines = [(Vector2::zeros(), Vector2::zeros()); 8];
+    let mut n = 0;
+    let (mut rotation, mut pairs) = (0.0, 0);
+    let mut paired = [false; 8];
+    for i in 0..branches.len().min(8) {
+        for k in i + 1..branches.len().min(8) {
+            let (Some(a), Some(b)) = (matched[i], matched[k]) else {
+                continue;
+            };
+            if paired[i] || paired[k] || branches[i].dot(&branches[k]) > -0.94 {
+                continue;
+            }
+            let u = (b - a).normalize();
+            // The map's direction of the line from exit i to exit k is branch k's.
+            let r = wrap_angle(angle_of(&u) - angle_of(&branches[k]));
+            if pairs > 0 && (r - rotation / pairs as f64).abs() > JUNCTION_MAX_SPREAD_RAD {
+                // Two tapes through the crossroad that the view turns differently.
+                return None;
+            }
+            rotation += r;
+            pairs += 1;
+            paired[i] = true;
+            paired[k] = true;
+            lines[n] = (a, u);
+            n += 1;
+        }
+    }
+    let turn = Rotation2::new(if pairs > 0 {
+        rotation / pairs as f64
+    } else {
+        0.0
+    });
+    for k in 0..branches.len().min(8) {
+        if let Some(e) = matched[k]
+            && !paired[k]
+            && n < lines.len()
+        {
+            lines[n] = (e, turn * branches[k]);
+            n += 1;
+        }
+    }
+    let mut a = Matrix2::zeros();
+    let mut b = Vector2::zeros();
+    for (p, d) in &lines[..n] {
+        let normal = Vector2::new(-d.y, d.x);
+        a += normal * normal.transpose();
+        b += normal * normal.dot(p);
+    }
+    // Two lines at 30° or more to each other: sin² ≥ 0.25.
+    if n < 2 || a.determinant() < 0.25 {
+        return None;
+    }
+    let j = a.try_inverse()? * b;
+    lines[..n]
+        .iter()
+        .all(|(p, d)| Vector2::new(-d.y, d.x).dot(&(p - j)).abs() <= JUNCTION_MAX_RESIDUAL_M)
+        .then_some((j, n + pairs))
+        .filter(|(j, _)| j.iter().all(|v| v.is_finite()))
+}
+
+/// The tapes through a crossroad must be turned alike in the view within this angle, rad.
+pub const JUNCTION_MAX_SPREAD_RAD: f64 = 0.1;
+/// An exit is matched to a branch within this angle, rad.
+pub const JUNCTION_MAX_ANGLE_RAD: f64 = 0.5;
+/// An exit farther than this off its branch's line through the junction refutes it, m.
+pub const JUNCTION_MAX_RESIDUAL_M: f64 = 0.03;
+/// The junction must lie within this of where the dead reckoning puts it, m, plus the
+/// odometry's drift since the last fix along the tape.
+pub const JUNCTION_PRIOR_M: f64 = 0.15;
+
+/// The leg odometry's error along the tape, as a fraction of the distance dead-reckoned.
+pub const ALONG_DRIFT: f64 = 0.15;
+/// The node beyond is used only this close to the goal, m.
+pub const DETOUR_MAX_M: f64 = 2.0;
 
 /// The turn on the spot's measured error: the ratio of the body's true turn to the gait's, as
 /// the line seen after a turn at a node shows it. Feet slip when the robot turns on the spot
@@ -1286,7 +1450,81 @@ impl Mission {
             unconfirmed: None,
             floor: FloorCheck::default(),
             rotation: RotationScale::default(),
+            since_along_fix_m: 0.0,
+            detour: None,
+            detoured_for: None,
+            onto: None,
         })
+    }
+
+    /// Dead-reckoned along the tape since the last fix along it, m.
+    pub fn since_along_fix_m(&self) -> f64 {
+        self.since_along_fix_m
+    }
+
+    /// Where the crossroad at node index `node` is, body frame, m, from where its tapes leave
+    /// the view (see [`junction_of`]), the map's branch directions there and the heading
+    /// estimate; `None` unless it is in view and the exits agree with the map.
+    fn junction(&self, p: &Perception, node: usize) -> Option<Vector2<f64>> {
+        let c = &self.course;
+        let n = c.nodes.get(node)?;
+        let h = self.localization.heading();
+        let to_body = Rotation2::new(-h);
+        let predicted = to_body * (n.position - self.localization.position());
+        let mut dirs = [Vector2::zeros(); 8];
+        let mut k = 0;
+        for (e, edge) in c.edges.iter().enumerate() {
+            if edge.tape.is_none() || k == dirs.len() {
+                continue;
+            }
+            for _ in 0..(usize::from(edge.from == node) + usize::from(edge.to == node)) {
+                if let Some(d) = c.departure_heading(e, node)
+                    && k < dirs.len()
+                {
+                    dirs[k] = to_body * Vector2::new(d.cos(), d.sin());
+                    k += 1;
+                }
+            }
+        }
+        let j = junction_of(p.exits.as_slice(), &dirs[..k], predicted)?;
+        let tolerance = JUNCTION_PRIOR_M + ALONG_DRIFT * self.since_along_fix_m;
+        ((j - predicted).norm() <= tolerance).then_some(j)
+    }
+
+    /// For goal `index`, reached by distance at node index `node` along traversal `t`: the
+    /// node beyond it along the tape to walk to for a fix, if that is worth it (see
+    /// [`DETOUR_MIN_M`]).
+    fn detour_for(&self, index: usize, node: usize, t: Option<Traversal>) -> Option<usize> {
+        let c = &self.course;
+        let t = t.filter(|t| t.to == node)?;
+        if self.detoured_for == Some(index)
+            || self.since_along_fix_m <= DETOUR_MIN_M
+            || c.edge_end(node) != EdgeEnd::PassThrough
+            || c.edges.get(t.edge).is_none_or(|e| e.tape.is_none())
+        {
+            return None;
+        }
+        let (k, beyond) =
+            c.edges.iter().enumerate().find(|(k, e)| {
+                *k != t.edge && e.tape.is_some() && (e.from == node || e.to == node)
+            })?;
+        let other = if beyond.from == node {
+            beyond.to
+        } else {
+            beyond.from
+        };
+        let back = Traversal {
+            edge: k,
+            from: other,
+            to: node,
+        };
+        let len = beyond
+            .tape
+            .as_ref()
+            .map_or(f64::INFINITY, |tape| tape.length());
+        let observable = matches!(c.edge_end(other), EdgeEnd::Crossroad | EdgeEnd::LineEnd);
+        let two_way = !beyond.one_way || back.is_forward(c);
+        (observable && two_way && len < self.since_along_fix_m.min(DETOUR_MAX_M)).then_some(other)
     }
 
     /// Why the place the mission believes it is at is not confirmed by an observation, if it
@@ -1487,6 +1725,7 @@ impl Mission {
         };
         let p = &corrected;
         self.localization.dead_reckon(p);
+        self.since_along_fix_m += p.moved.norm();
         self.measure_turn(p);
         match self.traversal {
             Some(t) if self.motion.is_following() && p.line.is_some() && !self.approaching => {
@@ -1508,6 +1747,7 @@ impl Mission {
                     // is measured against the bend's place on the map.
                     self.motion.shift_forward(f.shift_m);
                     self.odometry.measure(f.at_m);
+                    self.since_along_fix_m = 0.0;
                 }
                 if was_off.is_none()
                     && self.localization.off_tape.is_some()
@@ -1540,6 +1780,35 @@ impl Mission {
                 || self
                     .localization
                     .sees_last_crossroad(expected.map(|t| t.to)));
+        // Walking onto a crossroad: straight at where its tapes cross, as the view shows it
+        // (following the line there would turn the body onto a branch).
+        if let Some(j) = &mut self.onto {
+            *j = Rotation2::new(-p.turned_rad) * (*j - p.moved);
+        }
+        let onto_walk = self.onto.is_some() && self.motion.command().action == MotionAction::Stop;
+        match self.traversal {
+            Some(t)
+                if self.course.is_crossroad(t.to)
+                    && !self.motion.is_done()
+                    && (onto_walk
+                        || matches!(
+                            self.motion.command().until,
+                            Some(StopCriterion::DistanceM(CROSSROAD_APPROACH_M))
+                                | Some(StopCriterion::CrossroadPassed(_))
+                        )) =>
+            {
+                if let Some(j) = self.junction(p, t.to) {
+                    self.onto = Some(j);
+                    if !onto_walk {
+                        self.motion.start(MotionCommand::new(
+                            MotionAction::Stop,
+                            Some(StopCriterion::TimeS(ONTO_MAX_S)),
+                        ));
+                    }
+                }
+            }
+            _ => self.onto = None,
+        }
         let mut out = if self.seeing_last_crossroad {
             self.motion.step(
                 &Perception {
@@ -1551,6 +1820,25 @@ impl Mission {
         } else {
             self.motion.step(p, dt)
         };
+        if let Some(j) = self.onto
+            && out.status == MotionStatus::Running
+            && self.motion.command().action == MotionAction::Stop
+        {
+            if j.norm() <= ONTO_TOLERANCE_M {
+                self.onto = None;
+                out = MotionOutput {
+                    gait: GaitCommand::STOP,
+                    status: MotionStatus::Done,
+                };
+            } else {
+                let direction = j.y.atan2(j.x);
+                out.gait = GaitCommand {
+                    step_length: self.motion.stable_step(direction).min(j.norm()),
+                    direction,
+                    rotation: 0.0,
+                };
+            }
+        }
         if out.status == MotionStatus::Done
             && self.motion.ended_at_bound()
             && self.motion.command().until == Some(StopCriterion::Crossroad)
@@ -1570,6 +1858,7 @@ impl Mission {
         {
             // The line's end seen where the map has a dead end: a fix.
             self.unconfirmed = None;
+            self.since_along_fix_m = 0.0;
         }
         // Where the place is unconfirmed, a crossroad seen is not taken for the expected one
         // on the route's word: it is the crossroad nearest where the dead reckoning says.
@@ -1586,6 +1875,7 @@ impl Mission {
             // A crossroad seen where the map has one: the expected one, or one near where the
             // dead reckoning says.
             self.unconfirmed = None;
+            self.since_along_fix_m = 0.0;
         }
         if let (Some(s), Some(t)) = (sighting, expected)
             && s.expected
@@ -1644,9 +1934,13 @@ impl Mission {
             }
             // Goal and path layers.
             let path_cmd = loop {
-                let goal = match self.goal {
-                    GoalCommand::Pursue { index } => Some((index, &self.goals.goals()[index])),
-                    GoalCommand::Finished => None,
+                let goal = match (&self.detour, self.goal) {
+                    // The detour is planned as a goal of its own (an index no goal has).
+                    (Some((_, g)), GoalCommand::Pursue { .. }) => Some((usize::MAX, g)),
+                    (None, GoalCommand::Pursue { index }) => {
+                        Some((index, &self.goals.goals()[index]))
+                    }
+                    (_, GoalCommand::Finished) => None,
                 };
                 let cmd = self.path.step(
                     &PathEvents {
@@ -1659,7 +1953,32 @@ impl Mission {
                 );
                 edge_done = false;
                 relocalized = false;
+                let detour = match (&cmd, self.goal, self.goals.goals().get(self.goal_index())) {
+                    (
+                        PathCommand::GoalReached,
+                        GoalCommand::Pursue { index },
+                        Some(Goal::Node(id)),
+                    ) if self.detour.is_none() => self
+                        .course
+                        .node_index(*id)
+                        .and_then(|n| self.detour_for(index, n, self.traversal))
+                        .map(|n| (index, n)),
+                    _ => None,
+                };
                 match cmd {
+                    PathCommand::GoalReached if self.detour.is_some() => {
+                        // At the detour's node: now to the goal, from there.
+                        self.detour = None;
+                        continue;
+                    }
+                    PathCommand::GoalReached if detour.is_some() => {
+                        if let Some((index, n)) = detour {
+                            self.detoured_for = Some(index);
+                            let id = self.course.nodes[n].id;
+                            self.detour = Some((n, Goal::Node(id)));
+                        }
+                        continue;
+                    }
                     PathCommand::GoalReached if self.unconfirmed.is_some() => {
                         let why = self.unconfirmed.clone().unwrap_or_default();
                         return self.stop(MissionFailure::Lost(format!(
@@ -1709,8 +2028,17 @@ impl Mission {
             );
             self.traversal = traversal;
             match t_cmd {
-                TransferCommand::Start { index, command } => {
+                TransferCommand::Start { index, mut command } => {
                     self.command_index = index;
+                    // A line's end counts only after a distance, so that a line lost at a
+                    // curve is searched for; from an estimate that may be off along the tape,
+                    // the end may come sooner by that much.
+                    if command.until == Some(StopCriterion::LineLost)
+                        && let Some(m) = command.min_distance_m
+                    {
+                        command.min_distance_m =
+                            Some((m - ALONG_DRIFT * self.since_along_fix_m).max(0.0));
+                    }
                     self.motion.start(command);
                     // The new command acts this tick (no time passes).
                     out = self.motion.step(
@@ -1823,6 +2151,13 @@ impl Mission {
         match neighbour {
             Some(d) => -d.signum() * (d.abs() / 2.0).min(AIM_MAX_RAD),
             None => 0.0,
+        }
+    }
+
+    fn goal_index(&self) -> usize {
+        match self.goal {
+            GoalCommand::Pursue { index } => index,
+            GoalCommand::Finished => usize::MAX,
         }
     }
 

@@ -51,6 +51,44 @@ pub struct Perception {
     pub line_end: Option<Vector2<f64>>,
     /// The floor's colour just ahead of the body (mean RGB, 0–255), where the camera saw floor.
     pub floor_rgb: Option<[f64; 3]>,
+    /// With a crossroad in view: where its tapes leave the view.
+    pub exits: Exits,
+}
+
+/// Where the tapes of a crossroad in view cross the border of the camera's view (the vision's
+/// goal points of a frame with more than two), body frame, m: the first `count` of `points`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Exits {
+    pub points: [Vector2<f64>; MAX_EXITS],
+    pub count: usize,
+}
+
+/// Exits kept per frame (a four-way crossroad's).
+pub const MAX_EXITS: usize = 4;
+
+impl Default for Exits {
+    fn default() -> Self {
+        Exits {
+            points: [Vector2::zeros(); MAX_EXITS],
+            count: 0,
+        }
+    }
+}
+
+impl Exits {
+    /// Up to [`MAX_EXITS`] points.
+    pub fn new(points: &[Vector2<f64>]) -> Self {
+        let mut e = Exits::default();
+        for (dst, p) in e.points.iter_mut().zip(points) {
+            *dst = *p;
+            e.count += 1;
+        }
+        e
+    }
+
+    pub fn as_slice(&self) -> &[Vector2<f64>] {
+        &self.points[..self.count.min(MAX_EXITS)]
+    }
 }
 
 /// What the motion layer is asked to do.
@@ -267,6 +305,9 @@ pub struct MotionManager {
     forward_since_crossroad_m: f64,
     /// Where the last line seen ended in view, if it did.
     last_end: Option<Vector2<f64>>,
+    /// The running command ends when the forward distance reaches this, m (see
+    /// [`MotionManager::end_in`]).
+    end_at_m: Option<f64>,
 }
 
 impl MotionManager {
@@ -292,6 +333,7 @@ impl MotionManager {
             ended_at_bound: false,
             forward_since_crossroad_m: 0.0,
             last_end: None,
+            end_at_m: None,
         })
     }
 
@@ -328,6 +370,14 @@ impl MotionManager {
         }
     }
 
+    /// End the running command, done, once the body has walked `m` further forward, whatever
+    /// its criterion (the node it walks onto has been seen ahead at that distance).
+    pub fn end_in(&mut self, m: f64) {
+        if m.is_finite() && !self.is_done() {
+            self.end_at_m = Some(self.forward_m + m.max(0.0));
+        }
+    }
+
     /// Distance walked forward since the command began, m.
     pub fn forward_m(&self) -> f64 {
         self.forward_m
@@ -349,6 +399,7 @@ impl MotionManager {
         self.scanned = false;
         self.ended_at_bound = false;
         self.forward_since_crossroad_m = 0.0;
+        self.end_at_m = None;
         self.tracker.reset();
         if command.action == MotionAction::StopOnLine {
             match self
@@ -452,6 +503,9 @@ impl MotionManager {
         {
             return self.finish(MotionStatus::Done);
         }
+        if self.end_at_m.is_some_and(|m| self.forward_m >= m) {
+            return self.finish(MotionStatus::Done);
+        }
         let over_distance = self
             .command
             .max_distance_m
@@ -545,7 +599,7 @@ impl MotionManager {
     /// Following the line, the stride is also shortened by half the fraction of a radian the
     /// step turns: the thesis model, open loop, tips for 0.14 s at a time at 0.05 m, 0.15 rad
     /// left of straight, turning 0.15 rad a step, and never at 0.045 m turning 0.2 rad.
-    fn stable_step(&self, direction: f64) -> f64 {
+    pub fn stable_step(&self, direction: f64) -> f64 {
         let (a, b) = (
             self.cfg.walk_step_length_m,
             self.cfg.side_step_length_m.min(self.cfg.walk_step_length_m),

@@ -5,7 +5,7 @@
 use hexapod_kinematics::nalgebra::{Rotation2, Vector2};
 
 use crate::line_tracker::TapeEstimate;
-use crate::motion::{LinePoints, Perception};
+use crate::motion::{Exits, LinePoints, Perception};
 
 /// The newest floor points, carried along with the body's motion.
 #[derive(Debug, Clone, Default)]
@@ -221,6 +221,11 @@ impl LineView {
             crossroad: self.crossroad,
             moved,
             turned_rad: turned,
+            exits: if self.seen && self.crossroad {
+                Exits::new(&self.points)
+            } else {
+                Exits::default()
+            },
         }
     }
 }

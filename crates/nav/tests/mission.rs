@@ -50,6 +50,7 @@ fn perception(line: Option<LinePoints>, crossroad: bool, g: &GaitCommand) -> Per
         turned_rad,
         line_end: None,
         floor_rgb: None,
+        exits: Default::default(),
     }
 }
 
@@ -853,6 +854,7 @@ fn run_mission(
             turned_rad: turned + v.extra_turn * moved.x,
             line_end: None,
             floor_rgb: None,
+            exits: Default::default(),
         };
         let out = mission.step(&p, DT);
         g = out.gait;
@@ -1086,6 +1088,7 @@ fn along_tape_errors(cfg: MissionConfig, rotation_scale: f64) -> Vec<(f64, f64)>
             turned_rad: rotated + rotation_scale * turn,
             line_end: None,
             floor_rgb: None,
+            exits: Default::default(),
         };
         g = m.step(&p, DT).gait;
         if s > 4.0 {
@@ -1149,6 +1152,7 @@ fn under_rotating_walk(cfg: MissionConfig) -> (f64, u32, MissionStatus) {
             turned_rad: rotated + 0.4 * turn,
             line_end: None,
             floor_rgb: None,
+            exits: Default::default(),
         };
         let out = m.step(&p, DT);
         g = out.gait;
@@ -1351,4 +1355,64 @@ fn a_floor_the_map_has_nowhere_near_stops_the_mission_lost() {
         other => panic!("{other:?}"),
     }
     assert_eq!(run(white), None);
+}
+
+/// A crossroad seen ahead: branches leave the junction `j` (body frame) in the map's
+/// directions, turned by `rotation` (the heading estimate's error); each exit lies `reach` m
+/// out along its branch (0.15–0.3 m: the view's border). The junction found from the exits,
+/// the map's (unturned) directions and a prediction up to 4 cm off is `j`, for a four-way
+/// cross and for a tee seen up its stem or along its bar.
+mod junction {
+    use super::*;
+    use hexapod_nav::mission::junction_of;
+    use proptest::prelude::*;
+
+    fn unit(a: f64) -> Vector2<f64> {
+        Vector2::new(a.cos(), a.sin())
+    }
+
+    proptest! {
+        #[test]
+        fn the_junction_is_where_the_branches_cross(
+            x in 0.15f64..0.45, y in -0.1f64..0.1, rotation in -0.2f64..0.2,
+            along in -0.3f64..0.3, shape in 0usize..3,
+            reach in proptest::collection::vec(0.15f64..0.3, 4),
+            dx in -0.04f64..0.04, dy in -0.04f64..0.04,
+        ) {
+            let j = Vector2::new(x, y);
+            let quarter = std::f64::consts::FRAC_PI_2;
+            // The map's branch directions at the node, body frame (by the heading estimate).
+            let angles: Vec<f64> = match shape {
+                0 => vec![0.0, quarter, 2.0 * quarter, 3.0 * quarter],
+                1 => vec![quarter, 2.0 * quarter, 3.0 * quarter], // a tee up its stem
+                _ => vec![0.0, quarter, 2.0 * quarter],           // a tee along its bar
+            };
+            let branches: Vec<Vector2<f64>> = angles.iter().map(|a| unit(a + along)).collect();
+            let exits: Vec<Vector2<f64>> = angles
+                .iter()
+                .zip(&reach)
+                .map(|(a, r)| j + unit(a + along + rotation) * *r)
+                .collect();
+            // Where the dead reckoning puts it: a few centimetres off.
+            let predicted = j + Vector2::new(dx, dy);
+            let found = junction_of(&exits, &branches, predicted);
+            prop_assert!(found.is_some(), "no junction from {exits:?}");
+            let err = (found.unwrap() - j).norm();
+            prop_assert!(err < 1e-9, "{err} m off");
+        }
+    }
+
+    /// Exits that the map's crossroad does not explain give no junction: a cross whose two tapes
+    /// the view would turn differently, or a single exit.
+    #[test]
+    fn exits_off_the_map_give_none() {
+        let j = Vector2::new(0.3, 0.0);
+        let branches = [unit(0.0), unit(1.5708), unit(3.1416), unit(-1.5708)];
+        let mut exits: Vec<Vector2<f64>> = branches.iter().map(|d| j + d * 0.2).collect();
+        assert!(junction_of(&exits, &branches, j).is_some());
+        exits[1].x += 0.08; // the left branch's exit 8 cm off its line
+        assert_eq!(junction_of(&exits, &branches, j), None);
+        // One exit alone fixes no point.
+        assert_eq!(junction_of(&exits[..1], &branches, j), None);
+    }
 }
