@@ -1407,7 +1407,7 @@ mod junction {
     #[test]
     fn exits_off_the_map_give_none() {
         let j = Vector2::new(0.3, 0.0);
-        let branches = [unit(0.0), unit(1.5708), unit(3.1416), unit(-1.5708)];
+        let branches = [unit(0.0), unit(FRAC_PI_2), unit(PI), unit(-FRAC_PI_2)];
         let mut exits: Vec<Vector2<f64>> = branches.iter().map(|d| j + d * 0.2).collect();
         assert!(junction_of(&exits, &branches, j).is_some());
         exits[1].x += 0.08; // the left branch's exit 8 cm off its line
