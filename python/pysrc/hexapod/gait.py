@@ -227,8 +227,10 @@ def mission_check(candidate: dict, model: str = "thesis", stick_slip: bool = Fal
                   goals: Optional[Sequence[Union[int, str]]] = None,
                   gait_toml: Optional[str] = None) -> dict:
     """The candidate gait on the whole autonomous mission (:func:`hexapod.sim.mission`, the
-    seed's course and goals by default): ``finished``, ``zmp_margin_min_m`` over the mission,
-    ``distance_m``, ``sim_time_s`` and the mission's average ``speed_m_s``."""
+    seed's course and goals by default): ``finished``, ``zmp_margin_min_m`` over the mission
+    (sampled once per control period), ``zmp_negative_longest_s`` (the longest stretch with the
+    margin below zero), ``distance_m``, ``sim_time_s`` and the mission's average
+    ``speed_m_s``."""
     from . import sim
 
     c = _candidate(candidate)
@@ -237,6 +239,7 @@ def mission_check(candidate: dict, model: str = "thesis", stick_slip: bool = Fal
     s = m["summary"]
     return {"model": model, "stick_slip": stick_slip, "finished": s["finished"],
             "outcome": s["outcome"], "zmp_margin_min_m": s["zmp_margin_min_m"],
+            "zmp_negative_longest_s": s["zmp_negative_longest_s"],
             "distance_m": s["distance_m"], "sim_time_s": s["sim_time_s"],
             "speed_m_s": s["distance_m"] / s["sim_time_s"] if s["sim_time_s"] > 0 else 0.0}
 
