@@ -1263,8 +1263,11 @@ pub const JUNCTION_PRIOR_M: f64 = 0.15;
 
 /// The leg odometry's error along the tape, as a fraction of the distance dead-reckoned.
 pub const ALONG_DRIFT: f64 = 0.15;
-/// The node beyond is used only this close to the goal, m.
-pub const DETOUR_MAX_M: f64 = 2.0;
+/// Without such a fix to come back from, a goal on a line is claimed only this far from the
+/// last fix along the tape, m: the odometry's typical drift, 10 %, then keeps the estimate
+/// within the judge's capture radius on a line, 0.20 m. Farther, the mission stops rather than
+/// claim it.
+pub const CLAIM_MAX_ALONG_M: f64 = 2.0;
 
 /// The turn on the spot's measured error: the ratio of the body's true turn to the gait's, as
 /// the line seen after a turn at a node shows it. Feet slip when the robot turns on the spot
@@ -1524,7 +1527,7 @@ impl Mission {
             .map_or(f64::INFINITY, |tape| tape.length());
         let observable = matches!(c.edge_end(other), EdgeEnd::Crossroad | EdgeEnd::LineEnd);
         let two_way = !beyond.one_way || back.is_forward(c);
-        (observable && two_way && len < self.since_along_fix_m.min(DETOUR_MAX_M)).then_some(other)
+        (observable && two_way && len < self.since_along_fix_m).then_some(other)
     }
 
     /// Why the place the mission believes it is at is not confirmed by an observation, if it
@@ -1979,6 +1982,17 @@ impl Mission {
                         }
                         continue;
                     }
+                    PathCommand::GoalReached
+                        if self.detour.is_none()
+                            && self.reached_by_distance()
+                            && self.since_along_fix_m > CLAIM_MAX_ALONG_M =>
+                    {
+                        return self.stop(MissionFailure::Lost(format!(
+                            "at the goal by {:.1} m of dead reckoning along the tape since the \
+                             last fix, with none to come back from: not claimed",
+                            self.since_along_fix_m
+                        )));
+                    }
                     PathCommand::GoalReached if self.unconfirmed.is_some() => {
                         let why = self.unconfirmed.clone().unwrap_or_default();
                         return self.stop(MissionFailure::Lost(format!(
@@ -2152,6 +2166,19 @@ impl Mission {
             Some(d) => -d.signum() * (d.abs() / 2.0).min(AIM_MAX_RAD),
             None => 0.0,
         }
+    }
+
+    /// The goal being pursued is a node where two tapes meet, reached along one of them by
+    /// distance.
+    fn reached_by_distance(&self) -> bool {
+        let node = match (self.goal, self.traversal) {
+            (GoalCommand::Pursue { index }, Some(t)) => match self.goals.goals().get(index) {
+                Some(Goal::Node(id)) => self.course.node_index(*id).filter(|n| *n == t.to),
+                _ => None,
+            },
+            _ => None,
+        };
+        node.is_some_and(|n| self.course.edge_end(n) == EdgeEnd::PassThrough)
     }
 
     fn goal_index(&self) -> usize {
