@@ -457,6 +457,9 @@ def _on_tune(trials, sp, knots, today, fl, ref, walk, jobs, address, seed, searc
         e["cost"] = _finite(e["cost"], float("inf"))
         e["zmp_margin_min_m"] = _finite(e["zmp_margin_min_m"], float("-inf"))
         evals.append(e)
-    # Today's gait first (Tune's first point), the rest in Tune's order.
+    # Today's gait first (Tune's first point; a searcher given may not have tried it), the rest
+    # in Tune's order.
     evals.sort(key=lambda e: e["candidate"] != today)
+    if not evals or evals[0]["candidate"] != today:
+        evals.insert(0, evaluate(today, fl, ref, *args))
     return evals
