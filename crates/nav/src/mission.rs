@@ -928,6 +928,12 @@ pub struct MissionConfig {
     /// The floor materials' colours as the camera sees them (None: the floor is not used as
     /// a cue).
     pub floor_colours: Option<FloorColours>,
+    /// Goals on a line: walk on to a fix beyond and back after more than this much dead
+    /// reckoning along the tape, m ([`DETOUR_MIN_M`]; None: never).
+    pub detour_min_m: Option<f64>,
+    /// Goals on a line: never claimed after more than this much dead reckoning along the tape
+    /// before the odometry's scale is measured, m ([`CLAIM_MAX_ALONG_M`]; None: always).
+    pub claim_max_along_m: Option<f64>,
 }
 
 /// The floor materials' colours, mean RGB 0–255, up to an overall gain (the lighting), which
@@ -1015,6 +1021,8 @@ impl Default for MissionConfig {
             max_cascade: 16,
             bend_matching: true,
             floor_colours: Some(FloorColours::default()),
+            detour_min_m: Some(DETOUR_MIN_M),
+            claim_max_along_m: Some(CLAIM_MAX_ALONG_M),
         }
     }
 }
@@ -1254,7 +1262,7 @@ fn junction_from(
 /// The tapes through a crossroad must be turned alike in the view within this angle, rad.
 pub const JUNCTION_MAX_SPREAD_RAD: f64 = 0.1;
 /// An exit is matched to a branch within this angle, rad.
-pub const JUNCTION_MAX_ANGLE_RAD: f64 = 0.5;
+pub const JUNCTION_MAX_ANGLE_RAD: f64 = 0.6;
 /// An exit farther than this off its branch's line through the junction refutes it, m.
 pub const JUNCTION_MAX_RESIDUAL_M: f64 = 0.03;
 /// The junction must lie within this of where the dead reckoning puts it, m, plus the
@@ -1264,10 +1272,14 @@ pub const JUNCTION_PRIOR_M: f64 = 0.15;
 /// The leg odometry's error along the tape, as a fraction of the distance dead-reckoned.
 pub const ALONG_DRIFT: f64 = 0.15;
 /// Without such a fix to come back from, a goal on a line is claimed only this far from the
-/// last fix along the tape, m: the odometry's typical drift, 10 %, then keeps the estimate
-/// within the judge's capture radius on a line, 0.20 m. Farther, the mission stops rather than
-/// claim it.
+/// last fix along the tape, m: the odometry's drift before its scale is measured, up to 10 %,
+/// then keeps the estimate within the judge's capture radius on a line, 0.20 m. The distance
+/// grows with the square root of the map's distance the scale has been measured over (its
+/// error shrinks so), to at most [`CLAIM_MAX_ALONG_CAP_M`]. Farther, the mission stops rather
+/// than claim the goal.
 pub const CLAIM_MAX_ALONG_M: f64 = 2.0;
+/// The cap of that distance, m.
+pub const CLAIM_MAX_ALONG_CAP_M: f64 = 6.0;
 
 /// The turn on the spot's measured error: the ratio of the body's true turn to the gait's, as
 /// the line seen after a turn at a node shows it. Feet slip when the robot turns on the spot
@@ -1501,7 +1513,10 @@ impl Mission {
         let c = &self.course;
         let t = t.filter(|t| t.to == node)?;
         if self.detoured_for == Some(index)
-            || self.since_along_fix_m <= DETOUR_MIN_M
+            || self
+                .cfg
+                .detour_min_m
+                .is_none_or(|m| self.since_along_fix_m <= m)
             || c.edge_end(node) != EdgeEnd::PassThrough
             || c.edges.get(t.edge).is_none_or(|e| e.tape.is_none())
         {
@@ -1527,7 +1542,9 @@ impl Mission {
             .map_or(f64::INFINITY, |tape| tape.length());
         let observable = matches!(c.edge_end(other), EdgeEnd::Crossroad | EdgeEnd::LineEnd);
         let two_way = !beyond.one_way || back.is_forward(c);
-        (observable && two_way && len < self.since_along_fix_m).then_some(other)
+        // Worth it where the way back is shorter, and short enough to claim the goal after.
+        let claimable = self.claim_max_along_m().is_none_or(|m| len <= m);
+        (observable && two_way && claimable && len < self.since_along_fix_m).then_some(other)
     }
 
     /// Why the place the mission believes it is at is not confirmed by an observation, if it
@@ -1728,7 +1745,7 @@ impl Mission {
         };
         let p = &corrected;
         self.localization.dead_reckon(p);
-        self.since_along_fix_m += p.moved.norm();
+        self.since_along_fix_m += p.moved.x.abs();
         self.measure_turn(p);
         match self.traversal {
             Some(t) if self.motion.is_following() && p.line.is_some() && !self.approaching => {
@@ -1985,7 +2002,9 @@ impl Mission {
                     PathCommand::GoalReached
                         if self.detour.is_none()
                             && self.reached_by_distance()
-                            && self.since_along_fix_m > CLAIM_MAX_ALONG_M =>
+                            && self
+                                .claim_max_along_m()
+                                .is_some_and(|m| self.since_along_fix_m > m) =>
                     {
                         return self.stop(MissionFailure::Lost(format!(
                             "at the goal by {:.1} m of dead reckoning along the tape since the \
@@ -2079,6 +2098,16 @@ impl Mission {
                     };
                 }
                 TransferCommand::EdgeDone => {
+                    if let Some(t) = traversal
+                        && self.unconfirmed.is_none()
+                        && matches!(
+                            self.course.edge_end(t.to),
+                            EdgeEnd::Crossroad | EdgeEnd::LineEnd
+                        )
+                    {
+                        // On a node the view confirmed: a fix along the tape.
+                        self.since_along_fix_m = 0.0;
+                    }
                     if let Some(t) = traversal {
                         let heading = self.arrival_heading(t, p.line);
                         self.localization.arrive(t.to, heading);
@@ -2166,6 +2195,15 @@ impl Mission {
             Some(d) => -d.signum() * (d.abs() / 2.0).min(AIM_MAX_RAD),
             None => 0.0,
         }
+    }
+
+    /// How far from the last fix along the tape a goal on a line may be claimed, m (see
+    /// [`CLAIM_MAX_ALONG_M`]).
+    fn claim_max_along_m(&self) -> Option<f64> {
+        let measured = self.odometry.measured_m().max(0.0);
+        self.cfg.claim_max_along_m.map(|m| {
+            (m * (1.0 + measured / ODOMETRY_PRIOR_M).sqrt()).min(CLAIM_MAX_ALONG_CAP_M.max(m))
+        })
     }
 
     /// The goal being pursued is a node where two tapes meet, reached along one of them by

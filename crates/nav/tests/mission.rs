@@ -870,16 +870,50 @@ fn run_mission(
 }
 
 /// The scripted views show the line straight ahead all the way: the body never turns through
-/// the tapes' bends, so bend matching (which would rightly take that for another line) is off.
+/// the tapes' bends, so bend matching (which would rightly take that for another line) is off;
+/// nor do they show what lies beyond a goal, so goals on a line are claimed where the distance
+/// says (no walk on to a fix and back, no refusal after a long dead reckoning).
 fn scripted() -> MissionConfig {
     MissionConfig {
         bend_matching: false,
+        detour_min_m: None,
+        claim_max_along_m: None,
         ..MissionConfig::default()
     }
 }
 
 fn test_mission(goals: Vec<Goal>) -> Mission {
     Mission::new(Arc::new(Course::test_course()), 0, goals, scripted()).unwrap()
+}
+
+/// A goal on a line 2.39 m of dead reckoning from the last fix (the tee 1), whose tape beyond
+/// reaches the next crossroad only after 2.29 m. Claims allowed 1.5 m from a fix before the
+/// odometry's scale is measured, and about 2 m once edge a has measured it: no fix to come
+/// back from within that, so the mission stops there, lost, rather than claim the goal.
+#[test]
+fn a_goal_too_far_from_any_fix_is_not_claimed() {
+    let cfg = MissionConfig {
+        bend_matching: false,
+        claim_max_along_m: Some(1.5),
+        ..MissionConfig::default()
+    };
+    let mut m = Mission::new(Arc::new(Course::test_course()), 0, vec![Goal::Node(3)], cfg).unwrap();
+    let (status, s) = run_mission(
+        &mut m,
+        |s| View {
+            line: true,
+            crossroad: (1.99 - 0.45..1.99).contains(&s),
+            extra_turn: 0.0,
+        },
+        10_000,
+    );
+    match status {
+        MissionStatus::Stopped(MissionFailure::Lost(why)) => {
+            assert!(why.contains("not claimed"), "{why}")
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!((4.0..4.5).contains(&s), "stopped {s} m along");
 }
 
 /// Route 0 → 3 on the test course: a (1.99 m, to the tee 1), then b (2.39 m, to the goal 3,
