@@ -208,6 +208,18 @@ def test_an_unreachable_address_is_one_clear_error(tmp_path, scheme):
         campaign.run(2, 1, backend="ray", address="ray://127.0.0.1:port")
 
 
+def test_the_command_line_says_an_unreachable_address_in_one_line(tmp_path):
+    pytest.importorskip("ray")
+    address = f"127.0.0.1:{free_port()}"
+    r = subprocess.run([sys.executable, "-m", "hexapod.campaign", "--runs", "2", "--seed", "1",
+                        "--backend", "ray", "--address", address, "--out", str(tmp_path / "c")],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    lines = [line for line in r.stderr.splitlines() if line.startswith("hexapod.campaign:")]
+    assert len(lines) == 1 and address in lines[0], r.stderr
+    assert "Traceback" not in r.stderr
+
+
 def test_workers_with_another_build_are_one_clear_error(tmp_path):
     import hexapod
     # Another build of the package: this one's Python files and its extension module with a

@@ -130,3 +130,29 @@ def test_todays_gait_on_the_mission_averages_about_0_08_m_s():
     assert m["finished"], m["outcome"]
     assert 0.06 < m["speed_m_s"] < 0.10
     assert np.isfinite(m["zmp_margin_min_m"])
+
+
+def test_tune_trials_on_workers_with_another_build_are_one_clear_error(tmp_path):
+    ray = pytest.importorskip("ray")
+    pytest.importorskip("ray.tune")
+    import shutil
+    from pathlib import Path
+
+    import hexapod
+    from hexapod import campaign
+
+    # The package copied with a byte appended to its extension module (it still loads; its
+    # sha256 differs), first on the workers' path.
+    other = tmp_path / "other"
+    shutil.copytree(Path(hexapod.__file__).parent, other / "hexapod")
+    core = Path(campaign._core.__file__)
+    with open(other / "hexapod" / core.name, "ab") as f:
+        f.write(b"\0")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+             _node_ip_address="127.0.0.1",
+             runtime_env={"env_vars": {"PYTHONPATH": str(other)}})
+    try:
+        with pytest.raises(campaign.WorkerMismatchError, match="same wheel"):
+            gait.search(trials=2, backend="ray", floor_list=gait.floors()[:1], validate_top=0)
+    finally:
+        ray.shutdown()

@@ -287,7 +287,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     try:
         rows = run(a.runs, a.seed, a.model, a.backend, a.address, a.jobs, a.out,
                    a.goals_per_run, progress=sys.stderr.isatty())
-    except ValueError as e:
+    except (ValueError, ConnectionError, WorkerMismatchError) as e:
         print(f"hexapod.campaign: {e}", file=sys.stderr)
         return 2
     with open(os.path.join(a.out, "summary.json")) as f:
