@@ -9,6 +9,7 @@ crates (the source of truth), and MCAP logs written by ``hexapodd`` as numpy arr
     hexapod.sim.walk(0.05, 0.0, 0.0, duration=5.0)
     hexapod.log.read("hexapod-sim.mcap")
     hexapod.campaign.run(runs=8, seed=1)            # or backend="ray"
+    hexapod.gait.search(trials=64)                  # or backend="ray" (Ray Tune)
 """
 
 from . import campaign, gait, kinematics, log, nav, sim, vision
