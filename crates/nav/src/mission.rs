@@ -1272,14 +1272,14 @@ pub const JUNCTION_PRIOR_M: f64 = 0.15;
 /// The leg odometry's error along the tape, as a fraction of the distance dead-reckoned.
 pub const ALONG_DRIFT: f64 = 0.15;
 /// Without such a fix to come back from, a goal on a line is claimed only this far from the
-/// last fix along the tape, m: the odometry's drift before its scale is measured, up to 10 %,
-/// then keeps the estimate within the judge's capture radius on a line, 0.20 m. The distance
-/// grows with the square root of the map's distance the scale has been measured over (its
-/// error shrinks so), to at most [`CLAIM_MAX_ALONG_CAP_M`]. Farther, the mission stops rather
-/// than claim the goal.
-pub const CLAIM_MAX_ALONG_M: f64 = 2.0;
+/// last fix along the tape, m: a drift of 5 % (the nominal robot's is 1–2 %; on randomized
+/// robots it reaches 8–14 %) then keeps the estimate within the judge's capture radius on a
+/// line, 0.20 m. The distance grows with the square root of the map's distance the scale has
+/// been measured over (its error shrinks so), to at most [`CLAIM_MAX_ALONG_CAP_M`]. Farther,
+/// the mission stops rather than claim the goal.
+pub const CLAIM_MAX_ALONG_M: f64 = 4.0;
 /// The cap of that distance, m.
-pub const CLAIM_MAX_ALONG_CAP_M: f64 = 6.0;
+pub const CLAIM_MAX_ALONG_CAP_M: f64 = 8.0;
 
 /// The turn on the spot's measured error: the ratio of the body's true turn to the gait's, as
 /// the line seen after a turn at a node shows it. Feet slip when the robot turns on the spot

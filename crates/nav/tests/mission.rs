@@ -887,8 +887,8 @@ fn test_mission(goals: Vec<Goal>) -> Mission {
 }
 
 /// A goal on a line 2.39 m of dead reckoning from the last fix (the tee 1), whose tape beyond
-/// reaches the next crossroad only after 2.29 m. Claims allowed 1.5 m from a fix before the
-/// odometry's scale is measured, and about 2 m once edge a has measured it: no fix to come
+/// reaches the next crossroad only after 2.29 m. With claims allowed 1.5 m from a fix before
+/// the odometry's scale is measured, and about 2 m once edge a has measured it: no fix to come
 /// back from within that, so the mission stops there, lost, rather than claim the goal.
 #[test]
 fn a_goal_too_far_from_any_fix_is_not_claimed() {
