@@ -1152,6 +1152,21 @@ impl Course {
             return explicit.clone();
         }
         let straight = (self.nodes[t.to].position - self.nodes[t.from].position).norm();
+        if e.tape.is_none()
+            && self.edge_end(t.to) == EdgeEnd::LineEnd
+            && let Some(k) = self
+                .edges
+                .iter()
+                .position(|x| x.tape.is_some() && (x.from == t.to || x.to == t.to))
+            && let Some(h) = self.departure_heading(k, t.to)
+        {
+            let (a, b) = (self.nodes[t.from].position, self.nodes[t.to].position);
+            if let Some(q) =
+                crate::transfer::blind_across_queue([a.x, a.y], [b.x, b.y], [h.cos(), h.sin()])
+            {
+                return q;
+            }
+        }
         default_queue(
             t.edge,
             e.tape.is_some(),

@@ -318,6 +318,9 @@ impl TransferManager {
             Action::TurnToEdge { edge } if self.continues_tape(edge, from) => {
                 MotionAction::Turn { angle_rad: 0.0 }
             }
+            Action::TurnTo { heading_rad } => MotionAction::Turn {
+                angle_rad: wrap_angle(heading_rad - heading),
+            },
             Action::TurnToEdge { edge } => MotionAction::Turn {
                 angle_rad: self
                     .course

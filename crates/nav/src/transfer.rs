@@ -77,6 +77,9 @@ pub enum Action {
     /// [`Course::edges`](crate::Course::edges)) at the node the robot is at; the angle is worked
     /// out from the heading estimate when the command begins.
     TurnToEdge { edge: usize },
+    /// Turn on the spot to face this heading, world frame, rad (worked out from the heading
+    /// estimate when the command begins).
+    TurnTo { heading_rad: f64 },
     /// Walk straight ahead ignoring the line.
     WalkBlind,
     /// Walk straight ahead looking for the line.
@@ -161,6 +164,71 @@ pub const SEEK_MARGIN_M: f64 = 0.3;
 
 /// Distance over which a default seek looks for the line, m.
 pub const SEEK_DISTANCE_M: f64 = 0.6;
+
+/// A blind walk onto a dead end whose tape leaves it across the walk (45–135° to it) aims this
+/// far along that tape from its end, m: the turn on the spot before the walk errs by 10–20 % on
+/// floors where the feet slip, and a walk of 1–2 m aimed at the tape's end then passes beside
+/// it, out of the camera's narrow view; aimed down the tape, it crosses the tape whichever side
+/// it drifts to. Stopped on the tape, the robot turns along it, follows it to its end, and walks
+/// [`LINE_END_APPROACH_M`] onto the node.
+pub const BLIND_AIM_M: f64 = 0.4;
+
+/// The queue of a blind walk onto the dead end at `end` from `start` (world, m), whose tape
+/// leaves it in the unit direction `tape` ([`BLIND_AIM_M`]); `None` where the tape does not
+/// leave it across the walk (the default queue then aims at the node).
+pub fn blind_across_queue(
+    start: [f64; 2],
+    end: [f64; 2],
+    tape: [f64; 2],
+) -> Option<Vec<QueuedCommand>> {
+    let (ax, ay) = (end[0] - start[0], end[1] - start[1]);
+    let len = ax.hypot(ay);
+    if !(len.is_finite() && len > 1e-6) {
+        return None;
+    }
+    let cos = (ax * tape[0] + ay * tape[1]) / len / tape[0].hypot(tape[1]).max(1e-12);
+    if cos.abs() > std::f64::consts::FRAC_1_SQRT_2 {
+        return None;
+    }
+    let aim = [
+        end[0] + BLIND_AIM_M * tape[0],
+        end[1] + BLIND_AIM_M * tape[1],
+    ];
+    let (wx, wy) = (aim[0] - start[0], aim[1] - start[1]);
+    let walk = wx.hypot(wy);
+    let mut q = vec![QueuedCommand::new(
+        Action::TurnTo {
+            heading_rad: wy.atan2(wx),
+        },
+        None,
+    )];
+    if walk > SEEK_MARGIN_M {
+        q.push(QueuedCommand::new(
+            Action::WalkBlind,
+            Some(StopCriterion::DistanceM(walk - SEEK_MARGIN_M)),
+        ));
+    }
+    q.push(
+        QueuedCommand::new(Action::SeekLine, Some(StopCriterion::LineFound))
+            .with_max_distance(SEEK_DISTANCE_M),
+    );
+    q.push(QueuedCommand::new(Action::StopOnLine, None));
+    q.push(QueuedCommand::new(
+        Action::TurnTo {
+            heading_rad: (-tape[1]).atan2(-tape[0]),
+        },
+        None,
+    ));
+    q.push(
+        QueuedCommand::new(Action::FollowLine, Some(StopCriterion::LineLost))
+            .with_max_distance(BLIND_AIM_M + SEEK_DISTANCE_M),
+    );
+    q.push(QueuedCommand::new(
+        Action::WalkBlind,
+        Some(StopCriterion::DistanceM(LINE_END_APPROACH_M)),
+    ));
+    Some(q)
+}
 
 /// What the robot can observe at the end of an edge, from the number of tapes that meet there.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -1450,3 +1450,36 @@ mod junction {
         assert_eq!(junction_of(&exits[..1], &branches, j), None);
     }
 }
+
+/// A blind walk onto a dead end whose tape leaves it across the walk aims down that tape, so
+/// that it crosses the tape whichever side it drifts to, then follows the tape back to its end;
+/// one whose tape leaves along the walk keeps the default queue.
+#[test]
+fn a_blind_walk_aims_down_a_dead_end_tape_across_it() {
+    use hexapod_nav::transfer::{Action, BLIND_AIM_M, SEEK_MARGIN_M, blind_across_queue};
+    // From (0, 0) east to the dead end (1.5, 0), whose tape runs north.
+    let q = blind_across_queue([0.0, 0.0], [1.5, 0.0], [0.0, 1.0]).unwrap();
+    let aim_heading = BLIND_AIM_M.atan2(1.5);
+    match q[0].action {
+        Action::TurnTo { heading_rad } => assert!((heading_rad - aim_heading).abs() < 1e-12),
+        other => panic!("{other:?}"),
+    }
+    let walk = 1.5f64.hypot(BLIND_AIM_M) - SEEK_MARGIN_M;
+    assert_eq!(q[1].until, Some(StopCriterion::DistanceM(walk)));
+    assert_eq!(q[2].action, Action::SeekLine);
+    assert_eq!(q[3].action, Action::StopOnLine);
+    // Then facing south, down the tape to its end, and onto the node.
+    match q[4].action {
+        Action::TurnTo { heading_rad } => assert!((heading_rad + FRAC_PI_2).abs() < 1e-12),
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(q[5].until, Some(StopCriterion::LineLost));
+    assert_eq!(
+        q[6].until,
+        Some(StopCriterion::DistanceM(LINE_END_APPROACH_M))
+    );
+    // A tape leaving the dead end straight on (or back towards the walk): the default queue.
+    assert!(blind_across_queue([0.0, 0.0], [1.5, 0.0], [1.0, 0.1]).is_none());
+    assert!(blind_across_queue([0.0, 0.0], [1.5, 0.0], [-1.0, 0.2]).is_none());
+    assert!(blind_across_queue([0.0, 0.0], [0.0, 0.0], [0.0, 1.0]).is_none());
+}
