@@ -1460,3 +1460,88 @@ fn course_generate_writes_a_loadable_course() {
     assert_eq!(err.trim().lines().count(), 1, "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Campaign runs that failed, each of a failure kind since fixed, replayed from the command
+/// their row gave (the course regenerated from its seed): each now truly reaches every goal,
+/// with no claim the ground truth refutes.
+#[test]
+fn campaign_failures_since_fixed_reach_every_goal() {
+    let dir = scratch("hexapodd-regressions");
+    // (what failed, course seed, start, goals, world seed)
+    let cases = [
+        (
+            "a goal on a line claimed 0.24 m past it after 2.9 m of dead reckoning",
+            "338286595913384670",
+            "10",
+            "8,4,9",
+            "3404176281179491161",
+        ),
+        (
+            "a goal on a line between two crossroads claimed 0.23 m off, and a crossroad \
+             approach that followed the line onto a branch",
+            "8480631642361416805",
+            "9",
+            "10,3,1",
+            "7152955656623722592",
+        ),
+        (
+            "a blind walk whose 10 % short turn passed 0.3 m beside the dead end's tape",
+            "6571065199277444107",
+            "7",
+            "3,9,3",
+            "8364911653787108920",
+        ),
+        (
+            "a crossroad overshot by 0.13 m, the turn then onto the branch beside it",
+            "6582728452256801309",
+            "8",
+            "3,9,4",
+            "7072115919374331134",
+        ),
+    ];
+    for (what, course_seed, start, goals, world) in cases {
+        let course = dir.join(format!("course-{course_seed}.toml"));
+        let summary = dir.join(format!("summary-{course_seed}.json"));
+        let out = hexapodd(&[
+            "course",
+            "generate",
+            "--seed",
+            course_seed,
+            "--out",
+            course.to_str().unwrap(),
+        ]);
+        assert!(out.status.success(), "{what}: {out:?}");
+        let out = hexapodd(&[
+            "--sim",
+            "--course",
+            course.to_str().unwrap(),
+            "--start",
+            start,
+            "--goals",
+            goals,
+            "--world-seed",
+            world,
+            "--duration",
+            "600",
+            "--log",
+            "none",
+            "--quiet",
+            "--summary",
+            summary.to_str().unwrap(),
+        ]);
+        let text = std::fs::read_to_string(&summary).unwrap_or_default();
+        assert!(
+            out.status.success(),
+            "{what}: {}\n{text}",
+            String::from_utf8_lossy(&out.stdout)
+        );
+        let s: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(s["finished"], true, "{what}: {text}");
+        assert_eq!(s["false_arrivals"], 0, "{what}: {text}");
+        for g in s["goals"].as_array().unwrap() {
+            let d = g["claimed_distance_m"].as_f64().unwrap();
+            assert!(d <= g["capture_radius_m"].as_f64().unwrap(), "{what}: {g}");
+        }
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
