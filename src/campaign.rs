@@ -492,20 +492,8 @@ impl std::fmt::Display for CampaignSummary {
                 if fails.is_empty() { "" } else { "; failures: " },
                 fails.join(", ")
             )?;
-            let p = &m.profile_s;
-            let total = p.total_s();
-            if total > 0.0 {
-                let pc = |v: f64| 100.0 * v / total;
-                writeln!(
-                    f,
-                    "    time: dynamics {:.0} %, rendering {:.0} %, vision {:.0} %, controller {:.0} %, logging {:.0} %, rest {:.0} %",
-                    pc(p.dynamics_s),
-                    pc(p.render_s),
-                    pc(p.vision_s),
-                    pc(p.controller_s),
-                    pc(p.logging_s),
-                    pc(p.other_s)
-                )?;
+            if m.profile_s.total_s() > 0.0 {
+                writeln!(f, "    time: {}", m.profile_s)?;
             }
         }
         write!(

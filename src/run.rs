@@ -137,6 +137,24 @@ pub struct Profile {
     pub other_s: f64,
 }
 
+/// The shares of the time, in per cent: `dynamics 24 %, rendering 66 %, …`.
+impl std::fmt::Display for Profile {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let total = self.total_s().max(1e-9);
+        let pc = |v: f64| 100.0 * v / total;
+        write!(
+            f,
+            "dynamics {:.0} %, rendering {:.0} %, vision {:.0} %, controller {:.0} %, logging {:.0} %, rest {:.0} %",
+            pc(self.dynamics_s),
+            pc(self.render_s),
+            pc(self.vision_s),
+            pc(self.controller_s),
+            pc(self.logging_s),
+            pc(self.other_s)
+        )
+    }
+}
+
 impl Profile {
     pub fn total_s(&self) -> f64 {
         self.dynamics_s
@@ -210,19 +228,7 @@ impl std::fmt::Display for Summary {
         if let Some(r) = &self.rt {
             write!(f, "\n{r}")?;
         }
-        let p = &self.profile;
-        let total = p.total_s().max(1e-9);
-        let pc = |v: f64| 100.0 * v / total;
-        write!(
-            f,
-            "\nwall time: dynamics {:.0} %, rendering {:.0} %, vision {:.0} %, controller {:.0} %, logging {:.0} %, rest {:.0} %",
-            pc(p.dynamics_s),
-            pc(p.render_s),
-            pc(p.vision_s),
-            pc(p.controller_s),
-            pc(p.logging_s),
-            pc(p.other_s)
-        )?;
+        write!(f, "\nwall time: {}", self.profile)?;
         if let Some(p) = &self.log_path {
             write!(f, "\nlog: {p}")?;
         }
