@@ -274,6 +274,30 @@ pub struct CampaignOptions {
     pub robot: Robot,
 }
 
+/// The command that reproduces run `r` of `spec` alone, its course at `dir/courses/`.
+pub fn reproduce_command(spec: &CampaignSpec, r: &RunSpec, course: &Course, dir: &Path) -> String {
+    let start = course
+        .nodes
+        .iter()
+        .find(|n| n.kind == hexapod_nav::NodeKind::Start)
+        .map_or(0, |n| n.id);
+    let model_name = match r.model {
+        ModelKind::Thesis => "thesis",
+        ModelKind::Rapier => "rapier",
+    };
+    let goals: Vec<String> = r.goals.iter().map(|g| g.to_string()).collect();
+    let duration = spec.time_per_goal_s * r.goals.len().max(1) as f64;
+    let course_file = dir
+        .join("courses")
+        .join(format!("course-{}.toml", r.course_seed));
+    format!(
+        "hexapodd --sim --course {} --start {start} --goals {} --model {model_name} --world-seed {} --duration {duration} --log none",
+        course_file.display(),
+        goals.join(","),
+        r.world_seed
+    )
+}
+
 /// One run, judged. Never panics outward: a panic is that run's failure.
 pub fn run_one(
     spec: &CampaignSpec,
@@ -290,20 +314,8 @@ pub fn run_one(
         .iter()
         .find(|n| n.kind == hexapod_nav::NodeKind::Start)
         .map_or(0, |n| n.id);
-    let model_name = match r.model {
-        ModelKind::Thesis => "thesis",
-        ModelKind::Rapier => "rapier",
-    };
     let duration = spec.time_per_goal_s * r.goals.len().max(1) as f64;
-    let course_file = dir
-        .join("courses")
-        .join(format!("course-{}.toml", r.course_seed));
-    let command = format!(
-        "hexapodd --sim --course {} --start {start} --goals {} --model {model_name} --world-seed {} --duration {duration} --log none",
-        course_file.display(),
-        goal_names.join(","),
-        r.world_seed
-    );
+    let command = reproduce_command(spec, &r, &course, dir);
     let opts = SimOptions {
         robot: robot.clone(),
         course,

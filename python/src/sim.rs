@@ -327,27 +327,7 @@ fn campaign_failed_row(
     }
     let (r, course, _) =
         RunSpec::new(&spec, index).map_err(|e| PyValueError::new_err(format!("{e:#}")))?;
-    // The command that reproduces the run alone, as `hexapodd campaign` writes it.
-    let start = course
-        .nodes
-        .iter()
-        .find(|n| n.kind == hexapod_nav::NodeKind::Start)
-        .map_or(0, |n| n.id);
-    let goals: Vec<String> = r.goals.iter().map(|g| g.to_string()).collect();
-    let model = match r.model {
-        ModelKind::Thesis => "thesis",
-        ModelKind::Rapier => "rapier",
-    };
-    let course_file = out_dir
-        .join("courses")
-        .join(format!("course-{}.toml", r.course_seed));
-    let command = format!(
-        "hexapodd --sim --course {} --start {start} --goals {} --model {model} --world-seed {} --duration {} --log none",
-        course_file.display(),
-        goals.join(","),
-        r.world_seed,
-        spec.time_per_goal_s * r.goals.len().max(1) as f64
-    );
+    let command = hexapodd::campaign::reproduce_command(&spec, &r, &course, &out_dir);
     let row = Row {
         index,
         model: r.model,
