@@ -54,6 +54,41 @@ fn real_time_factor_with_camera(dt: f64, sim_seconds: f64) -> f64 {
     targets.len() as f64 * control_dt / best
 }
 
+/// The camera's renderer alone: frames of the seed's course (176 × 143, all nuisances on) from
+/// poses every 5 cm along its tapes, looking along them; best of `runs` passes, µs per frame.
+fn render_us_per_frame(runs: usize, max_frames: usize) -> (f64, usize) {
+    let (cam, _) = seed_camera().expect("camera fit");
+    let course = Course::seed();
+    let height = Robot::seed().standing_height;
+    let poses: Vec<BodyPose> = course
+        .tape_segments()
+        .flat_map(|(_, s)| {
+            let n = (s.length() / 0.05) as usize;
+            (0..n).map(move |k| {
+                let (p, q) = (
+                    s.point_at(k as f64 * 0.05),
+                    s.point_at(k as f64 * 0.05 + 0.01),
+                );
+                let yaw = (q.y - p.y).atan2(q.x - p.x);
+                BodyPose::new(Vector3::new(p.x, p.y, height), yaw, 0.0, 0.0)
+            })
+        })
+        .take(max_frames)
+        .collect();
+    let mut renderer = Renderer::new(cam.scaled(0.5, 176, 143), RenderOptions::realistic());
+    let mut frame = ImageFrame::default();
+    let mut best = f64::INFINITY;
+    for _ in 0..runs {
+        let begin = Instant::now();
+        for (i, pose) in poses.iter().enumerate() {
+            renderer.render(&course, pose, 0.0, i as u64, &mut frame);
+            black_box(&frame);
+        }
+        best = best.min(begin.elapsed().as_secs_f64());
+    }
+    (best / poses.len() as f64 * 1e6, poses.len())
+}
+
 /// Real-time factor of the scripted tripod walk on a model made by `make`, its targets
 /// precomputed at the 50 Hz control rate so only the dynamics are timed; best of `runs`.
 fn real_time_factor(make: &dyn Fn() -> Box<dyn Dynamics>, sim_seconds: f64, runs: usize) -> f64 {
@@ -138,6 +173,13 @@ fn main() {
     {
         let rtf = real_time_factor(&|| rapier(params), rapier_seconds, 2);
         println!("rapier model, tripod walk, {name}: real-time factor {rtf:.1}×");
+    }
+    if wanted("render") {
+        let (us, n) =
+            render_us_per_frame(if quick { 1 } else { 10 }, if quick { 5 } else { 10_000 });
+        println!(
+            "renderer, 176 × 143, all nuisances on: {us:.0} µs per frame (best of passes over {n} poses along the seed course's tapes)"
+        );
     }
     for dt in [0.0005, 0.002].into_iter().filter(|_| wanted("camera")) {
         let rtf = real_time_factor_with_camera(dt, seconds);

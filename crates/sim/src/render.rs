@@ -95,14 +95,26 @@ pub struct Renderer {
     pub options: RenderOptions,
     /// Ray direction per pixel, camera frame.
     rays: Vec<Vector3<f64>>,
-    /// Brightness factor per pixel (vignetting).
-    shading: Vec<f64>,
-    /// Standard-normal samples; a frame reads them from a frame-dependent offset and stride.
-    noise_table: Vec<f32>,
+    /// Brightness factor per pixel and channel (vignetting) in 1/256, in the frame's byte order.
+    shading: Vec<u16>,
+    /// Sensor noise in whole 8-bit levels (standard-normal samples × `noise_std`, rounded); a
+    /// frame reads `3 × width × height` of them in a row from a frame-dependent offset below
+    /// [`NOISE_TABLE_LEN`]. The table's first samples are repeated past that length, so the read
+    /// never wraps.
+    noise_table: Vec<i16>,
+    /// The options the tables were made for.
+    made_for: (PinholeCamera, RenderOptions),
+    /// The frame's colours before shading and noise, per channel, in the frame's byte order.
+    base: Vec<u8>,
     /// Tape segments in the frame's footprint, with their bounds padded by half the width.
     segments: Vec<(Segment, Vector2<f64>, Vector2<f64>)>,
     /// Per entry of `segments`, an arc's end directions for [`arc_within`] (lines: unused).
     arc_ends: Vec<(Vector2<f64>, Vector2<f64>)>,
+    /// Per entry of `segments`, a line's start, its vector and the inverse of its squared
+    /// length (arcs: unused).
+    line_params: Vec<(Vector2<f64>, Vector2<f64>, f64)>,
+    /// The floor point and its material at every block corner, row by row (see `render`).
+    corners: Vec<Option<(Vector2<f64>, Material)>>,
     regions: Vec<usize>,
     scuffs: Vec<Scuff>,
     /// Scuff lookup over the footprint: per 0.1 m cell, the scuffs that reach into it.
@@ -181,23 +193,33 @@ impl Renderer {
         let corner2 = ccx * ccx + ccy * ccy;
         let shading = (0..camera.height)
             .flat_map(|v| (0..camera.width).map(move |u| (u, v)))
-            .map(|(u, v)| {
+            .flat_map(|(u, v)| {
                 let (dx, dy) = (u as f64 - ccx, v as f64 - ccy);
-                1.0 - options.vignetting * (dx * dx + dy * dy) / corner2
+                let f = 1.0 - options.vignetting * (dx * dx + dy * dy) / corner2;
+                [(f.clamp(0.0, 1.0) * 256.0).round() as u16; 3]
             })
             .collect();
         let mut rng = Pcg64Mcg::seed_from_u64(hash2(-7, -7, options.seed));
-        let noise_table = (0..NOISE_TABLE_LEN)
-            .map(|_| rng.sample::<f64, _>(StandardNormal) as f32)
+        let std = options.noise_std.clamp(0.0, 1000.0);
+        let mut noise_table: Vec<i16> = (0..NOISE_TABLE_LEN)
+            .map(|_| (rng.sample::<f64, _>(StandardNormal) * std).round() as i16)
             .collect();
+        let samples = 3 * camera.width as usize * camera.height as usize;
+        for i in 0..samples {
+            noise_table.push(noise_table[i % NOISE_TABLE_LEN]);
+        }
         Self {
             camera,
             options,
             rays,
             shading,
             noise_table,
+            made_for: (camera, options),
+            base: vec![0; samples],
             segments: Vec::new(),
             arc_ends: Vec::new(),
+            line_params: Vec::new(),
+            corners: Vec::new(),
             regions: Vec::new(),
             scuffs: Vec::with_capacity(MAX_SCUFFS),
             scuff_cells: Vec::new(),
@@ -216,6 +238,10 @@ impl Renderer {
         frame_index: u64,
         out: &mut ImageFrame,
     ) {
+        if self.made_for != (self.camera, self.options) {
+            // The camera or the options were changed since: their rays and tables with them.
+            *self = Self::new(self.camera, self.options);
+        }
         let cam = &self.camera;
         let (w, h) = (cam.width, cam.height);
         out.resize(w, h);
@@ -289,6 +315,15 @@ impl Renderer {
                     Vector2::new((start + sweep).cos(), (start + sweep).sin()),
                 ),
                 Segment::Line { .. } => (Vector2::zeros(), Vector2::zeros()),
+            }));
+        self.line_params.clear();
+        self.line_params
+            .extend(self.segments.iter().map(|(s, _, _)| match *s {
+                Segment::Line { a, b } => {
+                    let l2 = (b - a).norm_squared();
+                    (a, b - a, if l2 > 0.0 { 1.0 / l2 } else { 0.0 })
+                }
+                Segment::Arc { .. } => (Vector2::zeros(), Vector2::zeros(), 0.0),
             }));
         self.regions.clear();
         self.regions.extend(
@@ -404,19 +439,36 @@ impl Renderer {
         // or scuff near them, are plain floor: a straight region boundary that crossed the
         // block would put its corners on different sides. Only the other blocks are shaded pixel
         // by pixel.
+        //
+        // A block's corners are its first pixel and the next block's (the frame's last pixel at
+        // its right and bottom edges), so neighbouring blocks share them: the quadrilateral
+        // they span holds the block.
         const BLOCK: u32 = 8;
-        for bv in (0..h).step_by(BLOCK as usize) {
-            for bu in (0..w).step_by(BLOCK as usize) {
+        let (blocks_u, blocks_v) = (w.div_ceil(BLOCK), h.div_ceil(BLOCK));
+        let stride = blocks_u as usize + 1;
+        self.corners.clear();
+        for i in 0..=blocks_v {
+            let v = (i * BLOCK).min(h - 1);
+            for j in 0..=blocks_u {
+                let u = (j * BLOCK).min(w - 1);
+                let p = floor_at(&(rot * self.rays[(v * w + u) as usize]));
+                self.corners.push(p.map(|p| (p, material_at(&p))));
+            }
+        }
+        for (i, bv) in (0..h).step_by(BLOCK as usize).enumerate() {
+            for (j, bu) in (0..w).step_by(BLOCK as usize).enumerate() {
                 let (u1, v1) = ((bu + BLOCK).min(w), (bv + BLOCK).min(h));
-                let corners = [(bu, bv), (u1 - 1, bv), (bu, v1 - 1), (u1 - 1, v1 - 1)]
-                    .map(|(u, v)| floor_at(&(rot * self.rays[(v * w + u) as usize])));
+                let at = i * stride + j;
+                let corners = [at, at + 1, at + stride, at + stride + 1].map(|k| self.corners[k]);
                 // The tape segments that can reach into this block (all when the block's
                 // footprint is unbounded or too many do), and its material when one covers it.
                 let mut near = [0u16; 16];
                 let mut n_near = usize::MAX;
                 let mut block_material = None;
+                // Whether a scuff can reach into the block (unknown: assume so).
+                let mut scuffed = true;
                 let plain = if corners.iter().all(Option::is_some) {
-                    let pts = corners.map(|c| c.unwrap_or_default());
+                    let pts = corners.map(|c| c.map_or_else(Vector2::zeros, |(p, _)| p));
                     let blo = pts
                         .iter()
                         .fold(Vector2::repeat(f64::INFINITY), |a, p| a.inf(p));
@@ -428,8 +480,8 @@ impl Renderer {
                     };
                     let centre = (pts[0] + pts[1] + pts[2] + pts[3]) / 4.0;
                     let radius = pts.iter().map(|p| (p - centre).norm()).fold(0.0, f64::max);
-                    let m = material_at(&pts[0]);
-                    let one_material = pts[1..].iter().all(|p| material_at(p) == m)
+                    let m = corners[0].map_or(Material::White, |(_, m)| m);
+                    let one_material = corners[1..].iter().all(|c| c.is_some_and(|(_, n)| n == m))
                         && !self
                             .regions
                             .iter()
@@ -437,9 +489,16 @@ impl Renderer {
                     if one_material {
                         block_material = Some(m);
                     }
+                    // Only the segments that come within the tape's half width of the disc
+                    // around the block's corners (which holds the whole block) can colour it.
                     n_near = 0;
-                    for (k, (_, lo, hi)) in self.segments.iter().enumerate() {
-                        if lo.x <= bhi.x && lo.y <= bhi.y && hi.x >= blo.x && hi.y >= blo.y {
+                    for (k, (seg, lo, hi)) in self.segments.iter().enumerate() {
+                        if lo.x <= bhi.x
+                            && lo.y <= bhi.y
+                            && hi.x >= blo.x
+                            && hi.y >= blo.y
+                            && seg.distance_to(&centre) <= radius + half_tape
+                        {
                             if n_near == near.len() {
                                 n_near = usize::MAX;
                                 break;
@@ -448,48 +507,19 @@ impl Renderer {
                             n_near += 1;
                         }
                     }
-                    let uniform = one_material
-                        && !self.segments.iter().any(|(seg, lo, hi)| {
-                            lo.x <= bhi.x
-                                && lo.y <= bhi.y
-                                && hi.x >= blo.x
-                                && hi.y >= blo.y
-                                && seg.distance_to(&centre) <= radius + half_tape
-                        })
-                        && !self.scuffs.iter().any(|sc| {
-                            let r = Vector2::repeat(sc.half_width);
-                            let (slo, shi) = (sc.a.inf(&sc.b) - r, sc.a.sup(&sc.b) + r);
-                            slo.x <= bhi.x && slo.y <= bhi.y && shi.x >= blo.x && shi.y >= blo.y
-                        });
-                    uniform.then_some(m)
+                    scuffed = self.scuffs_reach(&blo, &bhi);
+                    (one_material && n_near == 0 && !scuffed).then_some(m)
                 } else {
                     None
                 };
                 if let Some(m) = plain {
-                    // Plain floor: one colour, shaded and noised per pixel (the same
-                    // arithmetic as below, without the per-pixel branches).
-                    let c = mix(colour(m), 1.0);
-                    let (vignette, noise) = (o.vignetting > 0.0, o.noise_std > 0.0);
+                    // Plain floor: one colour (shaded and noised with the rest below).
+                    let c = colour(m);
                     for v in bv..v1 {
                         let row = (v * w) as usize;
-                        for idx in row + bu as usize..row + u1 as usize {
-                            let mut rgb = c;
-                            if vignette {
-                                let f = self.shading[idx];
-                                for ch in &mut rgb {
-                                    *ch *= f;
-                                }
-                            }
-                            if noise {
-                                for (k, ch) in rgb.iter_mut().enumerate() {
-                                    let n = self.noise_table[(noise_at + 3 * idx + k) & mask];
-                                    *ch += n as f64 * o.noise_std;
-                                }
-                            }
-                            let px = &mut out.rgb[3 * idx..3 * idx + 3];
-                            for (dst, src) in px.iter_mut().zip(rgb) {
-                                *dst = (src + 0.5) as u8;
-                            }
+                        let span = 3 * (row + bu as usize)..3 * (row + u1 as usize);
+                        for px in self.base[span].chunks_exact_mut(3) {
+                            px.copy_from_slice(&c);
                         }
                     }
                     continue;
@@ -498,7 +528,7 @@ impl Renderer {
                     let mut dw = rot * self.rays[(v * w + bu) as usize];
                     for u in bu..u1 {
                         let idx = (v * w + u) as usize;
-                        let mut rgb = match floor_at(&dw) {
+                        let rgb = match floor_at(&dw) {
                             None => mix(o.background_rgb, 1.0),
                             Some(p) => {
                                 let test = |k: usize| {
@@ -511,7 +541,12 @@ impl Renderer {
                                             Segment::Arc { .. } => {
                                                 arc_within(s, &self.arc_ends[k], &p, half_tape)
                                             }
-                                            Segment::Line { .. } => s.within(&p, half_tape),
+                                            Segment::Line { .. } => {
+                                                let (a, ab, inv_l2) = &self.line_params[k];
+                                                let t = ((p - a).dot(ab) * inv_l2).clamp(0.0, 1.0);
+                                                (p - (a + ab * t)).norm_squared()
+                                                    <= half_tape * half_tape
+                                            }
                                         }
                                 };
                                 let on_tape = if n_near == usize::MAX {
@@ -536,25 +571,13 @@ impl Renderer {
                                     c
                                 } else {
                                     let m = block_material.unwrap_or_else(|| material_at(&p));
-                                    mix(colour(m), self.scuff_shade(&p))
+                                    let shade = if scuffed { self.scuff_shade(&p) } else { 1.0 };
+                                    mix(colour(m), shade)
                                 }
                             }
                         };
                         dw += du;
-                        if o.vignetting > 0.0 {
-                            let f = self.shading[idx];
-                            for ch in &mut rgb {
-                                *ch *= f;
-                            }
-                        }
-                        if o.noise_std > 0.0 {
-                            for (k, ch) in rgb.iter_mut().enumerate() {
-                                let n = self.noise_table[(noise_at + 3 * idx + k) & mask];
-                                *ch += n as f64 * o.noise_std;
-                            }
-                        }
-                        let px = &mut out.rgb[3 * idx..3 * idx + 3];
-                        for (dst, src) in px.iter_mut().zip(rgb) {
+                        for (dst, src) in self.base[3 * idx..3 * idx + 3].iter_mut().zip(rgb) {
                             // Saturating cast after +0.5: round half up, clamp to 0–255.
                             *dst = (src + 0.5) as u8;
                         }
@@ -562,6 +585,50 @@ impl Renderer {
                 }
             }
         }
+
+        // Shading and noise over the whole frame at once, in integers from contiguous buffers:
+        // one multiply-add per byte.
+        let samples = self.base.len();
+        let noise = &self.noise_table[noise_at..noise_at + samples];
+        for (((dst, &b), &f), &n) in out
+            .rgb
+            .iter_mut()
+            .zip(&self.base)
+            .zip(&self.shading)
+            .zip(noise)
+        {
+            let shaded = ((b as u16 * f + 128) >> 8) as i16;
+            *dst = shaded.saturating_add(n).clamp(0, 255) as u8;
+        }
+    }
+
+    /// Whether a scuff's box reaches into the box from `lo` to `hi`, from the cells the box
+    /// touches.
+    fn scuffs_reach(&self, lo: &Vector2<f64>, hi: &Vector2<f64>) -> bool {
+        let (dx, dy) = self.scuff_dims;
+        if dx == 0 {
+            return false;
+        }
+        let cell = |x: f64, o: i64, n: i64| (fast_floor(x / SCUFF_CELL_M) - o).clamp(0, n - 1);
+        let (x0, x1) = (
+            cell(lo.x, self.scuff_origin.0, dx),
+            cell(hi.x, self.scuff_origin.0, dx),
+        );
+        let (y0, y1) = (
+            cell(lo.y, self.scuff_origin.1, dy),
+            cell(hi.y, self.scuff_origin.1, dy),
+        );
+        (y0..=y1).any(|cy| {
+            (x0..=x1).any(|cx| {
+                let (n, list) = &self.scuff_cells[(cy * dx + cx) as usize];
+                list[..*n as usize].iter().any(|&k| {
+                    let sc = &self.scuffs[k as usize];
+                    let r = Vector2::repeat(sc.half_width);
+                    let (slo, shi) = (sc.a.inf(&sc.b) - r, sc.a.sup(&sc.b) + r);
+                    slo.x <= hi.x && slo.y <= hi.y && shi.x >= lo.x && shi.y >= lo.y
+                })
+            })
+        })
     }
 
     /// Brightness factor of the floor at `p` from the scuffs in its cell.

@@ -3,7 +3,7 @@
 
 use hexapod_kinematics::nalgebra::{Vector2, Vector3};
 use hexapod_kinematics::{BodyPose, ImageFrame, Robot, RobotIo};
-use hexapod_nav::{Course, Segment};
+use hexapod_nav::{Course, Material, Segment};
 use hexapod_sim::{RenderOptions, Renderer, SimParams, SimulatedRobot, ThesisModel, seed_camera};
 
 fn renderer(options: RenderOptions) -> Renderer {
@@ -204,6 +204,7 @@ fn every_pixel_is_tape_exactly_where_its_floor_point_is() {
     let half = course.tape_width / 2.0;
     let mut frame = ImageFrame::default();
     let (mut tape_px, mut checked) = (0, 0);
+    let mut floor_px = [0usize; 3];
     for (i, pose) in poses.iter().enumerate() {
         r.render(&course, pose, 0.0, i as u64, &mut frame);
         let here = Vector2::new(pose.position.x, pose.position.y);
@@ -235,6 +236,22 @@ fn every_pixel_is_tape_exactly_where_its_floor_point_is() {
                         red > 60,
                         "pose {i} pixel ({u}, {v}) off the tape: red {red}"
                     );
+                    // Off the tape, the floor's own colour, unless within 1 mm of a region's
+                    // boundary.
+                    let p = Vector2::new(w.x, w.y);
+                    let m = course.material_at(&p);
+                    let clear = [(0.001, 0.0), (-0.001, 0.0), (0.0, 0.001), (0.0, -0.001)]
+                        .iter()
+                        .all(|&(dx, dy)| course.material_at(&(p + Vector2::new(dx, dy))) == m);
+                    if clear {
+                        let want = match m {
+                            Material::White => RenderOptions::default().white_rgb,
+                            Material::Grey => RenderOptions::default().grey_rgb,
+                            Material::Brown => RenderOptions::default().brown_rgb,
+                        };
+                        assert_eq!(frame.pixel(u, v), want, "pose {i} pixel ({u}, {v}) {m:?}");
+                        floor_px[m as usize] += 1;
+                    }
                 }
                 checked += 1;
             }
@@ -243,5 +260,9 @@ fn every_pixel_is_tape_exactly_where_its_floor_point_is() {
     assert!(
         tape_px > 10_000 && checked > 500_000,
         "{tape_px} tape px of {checked}"
+    );
+    assert!(
+        floor_px.iter().all(|&n| n > 1000),
+        "floor px per material {floor_px:?}"
     );
 }
