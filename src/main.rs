@@ -17,6 +17,35 @@ use hexapod_kinematics::{
     zmp,
 };
 
+/// `print!` to stdout that ends the process quietly when its reader has gone (`hexapodd … |
+/// head`): exit status 141, as a process the pipe's signal would have ended.
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        if let Err(e) = write!(std::io::stdout(), $($arg)*) {
+            stdout_failed(e);
+        }
+    }};
+}
+
+/// `println!` by [`out!`].
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        if let Err(e) = writeln!(std::io::stdout(), $($arg)*) {
+            stdout_failed(e);
+        }
+    }};
+}
+
+fn stdout_failed(e: std::io::Error) -> ! {
+    if e.kind() == std::io::ErrorKind::BrokenPipe {
+        std::process::exit(141);
+    }
+    eprintln!("hexapodd: writing to stdout: {e}");
+    std::process::exit(1);
+}
+
 /// Controller for the six-legged, 18-servo walking robot of the seed thesis ("Aranya").
 ///
 /// The seed's robot is built in; `--robot FILE` loads another description (TOML, the format of
@@ -344,24 +373,29 @@ fn print_pose(robot: &Robot) -> Result<()> {
         .context("the normal foot positions are not reachable at the standing height")?;
     let feet_body = robot.feet_in_body(&q);
     let feet_world = robot.feet_in_world(&pose, &q);
-    println!("{}: standing pose", robot.name);
-    println!(
+    outln!("{}: standing pose", robot.name);
+    outln!(
         "body at ({:.4}, {:.4}, {:.4}) m in the world, level; total mass {:.4} kg",
         pose.position.x,
         pose.position.y,
         pose.position.z,
         robot.total_mass()
     );
-    println!();
-    println!(
+    outln!();
+    outln!(
         "{:<4} {:>8} {:>8} {:>8}   {:>26}   {:>26}",
-        "leg", "coxa°", "femur°", "tibia°", "foot in body frame [m]", "foot in world frame [m]"
+        "leg",
+        "coxa°",
+        "femur°",
+        "tibia°",
+        "foot in body frame [m]",
+        "foot in world frame [m]"
     );
     for l in LegId::ALL {
         let [a, b, c] = q[l.index()];
         let fb = feet_body[l.index()];
         let fw = feet_world[l.index()];
-        println!(
+        outln!(
             "{:<4} {:>8.3} {:>8.3} {:>8.3}   ({:>7.4}, {:>7.4}, {:>7.4})   ({:>7.4}, {:>7.4}, {:>7.4})",
             l.name(),
             a.to_degrees(),
@@ -389,10 +423,15 @@ fn print_pose(robot: &Robot) -> Result<()> {
     let margin = support
         .stability_margin(&zmp)
         .context("no foot in contact")?;
-    println!();
-    println!(
+    outln!();
+    outln!(
         "centre of mass ({:.4}, {:.4}, {:.4}) m; ZMP ({:.4}, {:.4}) m; stability margin {:.4} m",
-        com.x, com.y, com.z, zmp.x, zmp.y, margin
+        com.x,
+        com.y,
+        com.z,
+        zmp.x,
+        zmp.y,
+        margin
     );
     Ok(())
 }
@@ -436,7 +475,7 @@ fn vision(
                 if d.goals.len() == 1 { "" } else { "s" }
             )
         };
-        println!(
+        outln!(
             "{}: {}×{} px, processed {}×{}: {verdict}",
             path.display(),
             frame.width,
@@ -446,11 +485,14 @@ fn vision(
         );
         for g in &d.goals_input {
             match map.to_floor(g) {
-                Some(f) => println!(
+                Some(f) => outln!(
                     "  goal ({:7.2}, {:7.2}) px  floor ({:.3}, {:.3}) m",
-                    g.x, g.y, f.x, f.y
+                    g.x,
+                    g.y,
+                    f.x,
+                    f.y
                 ),
-                None => println!("  goal ({:7.2}, {:7.2}) px  above the horizon", g.x, g.y),
+                None => outln!("  goal ({:7.2}, {:7.2}) px  above the horizon", g.x, g.y),
             }
         }
         if let Some(dir) = overlay {
@@ -673,7 +715,7 @@ fn sim(cli: &Cli, robot: Robot, robot_cfg: &RobotConfig) -> Result<()> {
         world,
     };
     let summary = run::simulate(options)?;
-    println!("{summary}");
+    outln!("{summary}");
     if let Some(path) = &cli.summary {
         let text = serde_json::to_string_pretty(&summary)?;
         std::fs::write(path, text + "\n")
@@ -764,7 +806,7 @@ fn serial(cli: &Cli, robot: Robot, port: &str) -> Result<()> {
         },
         stop,
     )?;
-    println!("{summary}");
+    outln!("{summary}");
     Ok(())
 }
 
@@ -783,7 +825,7 @@ fn run(cli: Cli) -> Result<()> {
             None => hexapod_driver::Servos::default_servos(),
         };
         let stdin = std::io::stdin();
-        calibrate::calibrate(port, servos, out, stdin.lock(), |m| println!("{m}"))?;
+        calibrate::calibrate(port, servos, out, stdin.lock(), |m| outln!("{m}"))?;
         return Ok(());
     }
     if let Some(port) = &cli.serial {
@@ -792,18 +834,18 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command.unwrap_or(Command::Pose) {
         Command::Pose => print_pose(&robot),
         Command::Config => {
-            print!("{}", cfg.to_toml());
+            out!("{}", cfg.to_toml());
             Ok(())
         }
         Command::Urdf => {
-            print!("{}", robot.to_urdf());
+            out!("{}", robot.to_urdf());
             Ok(())
         }
         Command::Replay { log } => {
             let r = replay::replay(&log)?;
             match r.divergence {
                 None => {
-                    println!(
+                    outln!(
                         "{}: replayed {} ticks: every output matches",
                         log.display(),
                         r.ticks
@@ -839,14 +881,14 @@ fn run(cli: Cli) -> Result<()> {
                 Some(p) => {
                     std::fs::write(&p, &text)
                         .with_context(|| format!("{}: cannot write", p.display()))?;
-                    println!(
+                    outln!(
                         "{}: {} nodes, {} edges",
                         p.display(),
                         course.nodes.len(),
                         course.edges.len()
                     );
                 }
-                None => print!("{text}"),
+                None => out!("{text}"),
             }
             Ok(())
         }
@@ -870,8 +912,8 @@ fn run(cli: Cli) -> Result<()> {
                 robot_cfg: cfg.clone(),
                 robot: robot.clone(),
             })?;
-            println!("{s}");
-            println!("rows: {}", out.join("runs.jsonl").display());
+            outln!("{s}");
+            outln!("rows: {}", out.join("runs.jsonl").display());
             if s.false_arrivals > 0 {
                 anyhow::bail!("{} false arrivals in the campaign", s.false_arrivals);
             }
@@ -879,7 +921,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Plot { log, out, scale } => {
             let p = plot::plot(&log, &out, scale)?;
-            println!(
+            outln!(
                 "{}: {} × {} px, {} path points, {} estimated{}",
                 out.display(),
                 p.width,
@@ -928,8 +970,8 @@ fn run(cli: Cli) -> Result<()> {
                 progress: !cli.quiet,
             };
             let r = optimize_gait::run(&o, &out)?;
-            println!("{r}");
-            println!("wrote {}", out.display());
+            outln!("{r}");
+            outln!("wrote {}", out.display());
             if let Some(path) = &cli.summary {
                 std::fs::write(path, serde_json::to_string_pretty(&r)? + "\n")
                     .with_context(|| format!("{}: cannot write the summary", path.display()))?;

@@ -222,7 +222,7 @@ impl TerminalUi {
 impl Drop for TerminalUi {
     fn drop(&mut self) {
         let _ = crossterm::terminal::disable_raw_mode();
-        println!();
+        let _ = writeln!(std::io::stdout());
     }
 }
 

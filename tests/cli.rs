@@ -1545,3 +1545,21 @@ fn campaign_failures_since_fixed_reach_every_goal() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Output piped into a reader that has gone (`hexapodd … | head`): the process ends quietly
+/// with the status a pipe's signal gives (141), not with a panic.
+#[test]
+fn a_closed_stdout_ends_the_run_quietly() {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_hexapodd"))
+        .args(["--sim", "--duration", "20", "--log", "none"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run hexapodd");
+    // Closed before the mission prints its outcome (it simulates first).
+    drop(child.stdout.take());
+    let out = child.wait_with_output().expect("wait");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(141), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
