@@ -608,7 +608,13 @@ impl Localization {
     /// reckoning's error. `turned_rad` is the gait's rotation this tick: when it disagrees
     /// with the tape's turning by more than the tolerance, the body is on another line and
     /// the track is dropped.
-    fn follow_tape(&mut self, t: Traversal, forward_m: f64, turned_rad: f64) {
+    fn follow_tape(
+        &mut self,
+        t: Traversal,
+        forward_m: f64,
+        turned_rad: f64,
+        line: Option<LinePoints>,
+    ) {
         if self.off_tape == Some(t.edge) || self.at_junction {
             return;
         }
@@ -731,11 +737,34 @@ impl Localization {
                 while bend_at(bend).is_some_and(|(start, _, _, _)| start < s) {
                     bend += 1;
                 }
+                let h = heading_at(s).1;
+                // The line in view, placed by the dead-reckoned heading (which holds every
+                // turn since the last track: a search's, a turn's), against the tape's
+                // direction: a line that crosses it is another tape. (Within the tolerance
+                // the track starts as before, the heading the tape's.)
+                let crossing = line
+                    .map(|l| l.far - l.near)
+                    .filter(|c| c.norm() >= MIN_CHORD_M)
+                    .map_or(0.0, |c| {
+                        let off = wrap_angle(self.heading + c.y.atan2(c.x) - h);
+                        // A tape seen either way along is the same tape.
+                        if off.abs() <= std::f64::consts::FRAC_PI_2 {
+                            off
+                        } else {
+                            wrap_angle(off + std::f64::consts::PI)
+                        }
+                    });
+                if crossing.abs() > self.tape_tolerance_rad {
+                    // Not this tape: go on from the dead-reckoned heading.
+                    self.track = None;
+                    self.off_tape = Some(t.edge);
+                    return;
+                }
                 TapeTrack {
                     edge: t.edge,
                     forward,
                     s,
-                    heading: heading_at(s).1,
+                    heading: h,
                     discrepancy: 0.0,
                     bend,
                     bend_turn: 0.0,
@@ -1129,6 +1158,8 @@ pub struct Mission {
 pub const ONTO_TOLERANCE_M: f64 = 0.015;
 /// That walk is bounded by this time, s (then the node counts as reached where the body is).
 pub const ONTO_MAX_S: f64 = 20.0;
+/// Walking onto a crossroad: the shortest stride, a fraction of the stable one.
+pub const ONTO_MIN_STRIDE: f64 = 0.5;
 
 /// A goal on a line — where two tapes meet, with nothing to see — is reached by the distance
 /// along the tape, and the leg odometry errs by up to 15 % on some floors (feet that slip
@@ -1755,7 +1786,8 @@ impl Mission {
                 let was_off = self.localization.off_tape;
                 self.localization.bend_shift = None;
                 self.localization.bend_missed = false;
-                self.localization.follow_tape(t, p.moved.x, p.turned_rad);
+                self.localization
+                    .follow_tape(t, p.moved.x, p.turned_rad, p.line);
                 if self.localization.bend_missed && self.unconfirmed.is_none() {
                     self.unconfirmed = Some(format!(
                         "the body did not turn through a bend of edge `{}`",
@@ -1854,9 +1886,14 @@ impl Mission {
                     status: MotionStatus::Done,
                 };
             } else {
+                // Strides no shorter than half the stable one: a stride shrunk to what is
+                // left takes ever more cycles to cover it, and the feet slip in each (measured
+                // on a randomized robot: 0.1 m dead-reckoned in 10 s while the body truly
+                // went 0.45 m).
                 let direction = j.y.atan2(j.x);
+                let stride = self.motion.stable_step(direction);
                 out.gait = GaitCommand {
-                    step_length: self.motion.stable_step(direction).min(j.norm()),
+                    step_length: stride.min(j.norm().max(ONTO_MIN_STRIDE * stride)),
                     direction,
                     rotation: 0.0,
                 };
