@@ -15,8 +15,9 @@ cargo clippy --workspace --all-targets --locked -- -D warnings
 # The API documentation builds without warnings (broken or private intra-doc links).
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
 cargo test --workspace --locked
-# The soak: an hour of simulated walking round a loop of tape (about 30 s).
-cargo test --locked --test cli -- --ignored soak_
+# The soak: an hour of simulated walking round a loop of tape (about 30 s). `--workspace`
+# keeps the features of the build above, so nothing is rebuilt.
+cargo test --workspace --locked --test cli -- --ignored soak_
 
 # The MCAP log of a simulated mission reads back with the Python `mcap` package (CRCs
 # validated) and every JSON message is valid against its channel's JSON Schema.
@@ -28,7 +29,7 @@ fi
     mcap jsonschema numpy pytest "maturin>=1.16,<2" nbclient nbformat ipykernel matplotlib protobuf \
     pandas "ray[tune]==2.60.0"
 log=target/test-mission.mcap
-cargo run --locked --quiet -- --sim --course config/test_course.toml --goals 1 --dt 0.002 \
+target/debug/hexapodd --sim --course config/test_course.toml --goals 1 --dt 0.002 \
     --quiet --log "$log" --summary target/test-mission.json
 "$venv/bin/python" scripts/check_mcap.py "$log" --expect-topic /tf --expect-topic /sim/truth \
     --expect-topic /gait/command --expect-topic /vision/goals --expect-topic /mission/status \
