@@ -1131,6 +1131,32 @@ impl Course {
         Some(d.y.atan2(d.x))
     }
 
+    /// How far the tape of edge `edge` runs straight from node index `node` (within 0.1 rad of
+    /// its departure heading), m, in steps of 5 cm; 0 without tape.
+    pub fn straight_run(&self, edge: usize, node: usize) -> f64 {
+        let Some(e) = self.edges.get(edge) else {
+            return 0.0;
+        };
+        let Some(tape) = &e.tape else {
+            return 0.0;
+        };
+        let len = tape.length();
+        let from_start = e.from == node;
+        let dir = |s: f64| {
+            if from_start {
+                tape.direction_at(s)
+            } else {
+                -tape.direction_at(len - s)
+            }
+        };
+        let d0 = dir(0.0);
+        let mut s = 0.0;
+        while s + 0.05 <= len && dir(s + 0.05).angle(&d0) <= 0.1 {
+            s += 0.05;
+        }
+        s
+    }
+
     /// Heading (rad, world frame) in which edge `edge` arrives at node index `node`.
     pub fn arrival_heading(&self, edge: usize, node: usize) -> Option<f64> {
         // Arriving is leaving backwards.
@@ -1161,9 +1187,13 @@ impl Course {
             && let Some(h) = self.departure_heading(k, t.to)
         {
             let (a, b) = (self.nodes[t.from].position, self.nodes[t.to].position);
-            if let Some(q) =
-                crate::transfer::blind_across_queue([a.x, a.y], [b.x, b.y], [h.cos(), h.sin()])
-            {
+            let straight_run = self.straight_run(k, t.to);
+            if let Some(q) = crate::transfer::blind_across_queue(
+                [a.x, a.y],
+                [b.x, b.y],
+                [h.cos(), h.sin()],
+                straight_run,
+            ) {
                 return q;
             }
         }

@@ -460,6 +460,61 @@ pub struct Localization {
     bend_shift: Option<BendFix>,
     /// The body did not turn through a bend of the tape it was believed on (this tick).
     bend_missed: bool,
+    /// Each edge's floor boundaries along its tape (see [`floor_boundaries`]).
+    boundaries: Vec<Vec<FloorBoundary>>,
+}
+
+/// Where a tape crosses from one floor material to another: m along the tape (its own
+/// direction), the material before and after.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FloorBoundary {
+    pub at_m: f64,
+    pub from: Material,
+    pub to: Material,
+}
+
+/// The boundaries a tape crosses cleanly: sampled every centimetre; one counts where the
+/// floor 5 cm to either side of the tape, 4 cm before and after it, is the material before and
+/// after (a boundary the tape runs along, or a region's corner, does not), and no other
+/// boundary lies within 0.15 m.
+pub fn floor_boundaries(course: &Course, tape: &crate::course::Tape) -> Vec<FloorBoundary> {
+    let len = tape.length();
+    let n = (len / 0.01) as usize;
+    let mut raw = Vec::new();
+    let mut prev = course.material_at(&tape.point_at(0.0));
+    for k in 1..=n {
+        let at = k as f64 * 0.01;
+        let m = course.material_at(&tape.point_at(at));
+        if m != prev {
+            raw.push(FloorBoundary {
+                at_m: at - 0.005,
+                from: prev,
+                to: m,
+            });
+            prev = m;
+        }
+    }
+    let clean = |b: &FloorBoundary| {
+        let side = |s: f64, off: f64| {
+            let s = s.clamp(0.0, len);
+            let d = tape.direction_at(s);
+            course.material_at(&(tape.point_at(s) + Vector2::new(-d.y, d.x) * off))
+        };
+        [-0.05, 0.0, 0.05]
+            .iter()
+            .all(|&off| side(b.at_m - 0.04, off) == b.from && side(b.at_m + 0.04, off) == b.to)
+    };
+    raw.iter()
+        .enumerate()
+        .filter(|(i, b)| {
+            let lonely = raw
+                .iter()
+                .enumerate()
+                .all(|(j, c)| j == *i || (c.at_m - b.at_m).abs() > 0.15);
+            lonely && clean(b)
+        })
+        .map(|(_, b)| *b)
+        .collect()
 }
 
 /// A fix on a tape's bend: the body turned through the middle of a bend of the map.
@@ -519,8 +574,10 @@ const LINE_HEADING_MATCH_RAD: f64 = 0.6;
 const LINE_BEND_MAX_RAD: f64 = 0.1;
 const LINE_STRAIGHT_M: f64 = 0.2;
 
-/// The length over which the gait's and the tape's turning are compared, m.
+/// The length over which the gait's and the tape's turning are compared, m, where the tape
+/// curves less than this, rad/m (the course's bends curve by 2 rad/m at most).
 const DISCREPANCY_WINDOW_M: f64 = 0.5;
+const DISCREPANCY_MAX_CURVATURE: f64 = 0.5;
 
 /// Leaving a junction: a branch within this angle of the robot's is its neighbour, rad; the
 /// far point is looked for away from it by at most this angle, rad, over this distance, m.
@@ -564,8 +621,63 @@ impl Localization {
                 .collect(),
             bend_shift: None,
             bend_missed: false,
+            boundaries: course
+                .edges
+                .iter()
+                .map(|e| match &e.tape {
+                    Some(t) if cfg.floor_colours.is_some() => floor_boundaries(&course, t),
+                    _ => Vec::new(),
+                })
+                .collect(),
             course,
         }
+    }
+
+    /// A floor fix: following the tape of traversal `t`, the floor ahead turned from `from` to
+    /// `to` when the body was `walked_m` behind where it is now. Where the map has that one
+    /// boundary within `window_m` of where the estimate put the view then (`ahead_m` ahead of
+    /// the body), the estimate moves along the tape by the difference.
+    fn floor_fix(
+        &mut self,
+        t: Traversal,
+        from: Material,
+        to: Material,
+        walked_m: f64,
+        ahead_m: f64,
+        window_m: f64,
+    ) -> Option<BendFix> {
+        let mut k = self.track.filter(|k| k.edge == t.edge)?;
+        let course = self.course.clone();
+        let tape = course.edges.get(t.edge)?.tape.as_ref()?;
+        let len = tape.length();
+        let view = k.s - walked_m + ahead_m;
+        let mut found = self.boundaries.get(t.edge)?.iter().filter_map(|b| {
+            // In travel order.
+            let (at, f, g) = if k.forward {
+                (b.at_m, b.from, b.to)
+            } else {
+                (len - b.at_m, b.to, b.from)
+            };
+            (f == from && g == to && (at - view).abs() <= window_m).then_some(at)
+        });
+        let at = found.next()?;
+        if found.next().is_some() {
+            // Two such boundaries in the window: no telling which.
+            return None;
+        }
+        let shift = at - view;
+        k.s = (k.s + shift).clamp(0.0, len);
+        let along = if k.forward { k.s } else { len - k.s };
+        let dir = tape.direction_at(along) * if k.forward { 1.0 } else { -1.0 };
+        k.heading = dir.y.atan2(dir.x);
+        self.position = tape.point_at(along);
+        self.heading = k.heading;
+        self.track = Some(k);
+        self.since_fix_m = 0.0;
+        Some(BendFix {
+            shift_m: shift,
+            at_m: k.s,
+        })
     }
 
     /// The node the robot is at or last passed (index).
@@ -671,6 +783,10 @@ impl Localization {
                 // or of its distance. When the window closes the estimate moves by the
                 // difference.
                 let window = BEND_WINDOW_M + BEND_WINDOW_FRACTION * self.since_fix_m;
+                // Within a bend's window the body may turn where the estimate has the tape
+                // straight (the estimate is off along the tape): bend matching judges there.
+                let near_bend = bend_at(bend)
+                    .is_some_and(|(start, end, _, _)| s >= start - window && s <= end + window);
                 if let Some((start, end, mid, turn)) = bend_at(bend) {
                     if s >= start - window {
                         // Signed: the tracker's weaving left and right cancels.
@@ -714,6 +830,11 @@ impl Localization {
                     }
                 }
                 let (_, h) = heading_at(s);
+                // Where the tape bends the gait's rotation is half the body's or twice it (the
+                // feet slip in turns): there, and in a bend's window, bend matching judges, and
+                // the comparison waits.
+                let dh = wrap_angle(h - k.heading);
+                let bending = near_bend || dh.abs() > DISCREPANCY_MAX_CURVATURE * forward_m.abs();
                 TapeTrack {
                     s,
                     heading: h,
@@ -721,7 +842,11 @@ impl Localization {
                         0.0
                     } else {
                         discrepancy * (-forward_m.abs() / DISCREPANCY_WINDOW_M).exp()
-                            + wrap_angle(turned_rad - wrap_angle(h - k.heading))
+                            + if bending {
+                                0.0
+                            } else {
+                                wrap_angle(turned_rad - dh)
+                            }
                     },
                     bend,
                     bend_turn,
@@ -740,13 +865,16 @@ impl Localization {
                 let h = heading_at(s).1;
                 // The line in view, placed by the dead-reckoned heading (which holds every
                 // turn since the last track: a search's, a turn's), against the tape's
-                // direction: a line that crosses it is another tape. (Within the tolerance
-                // the track starts as before, the heading the tape's.)
+                // direction where the view is (a bend's chord turns with it): a line that
+                // crosses it is another tape. (Within the tolerance the track starts as
+                // before, the heading the tape's.)
                 let crossing = line
-                    .map(|l| l.far - l.near)
-                    .filter(|c| c.norm() >= MIN_CHORD_M)
-                    .map_or(0.0, |c| {
-                        let off = wrap_angle(self.heading + c.y.atan2(c.x) - h);
+                    .filter(|l| (l.far - l.near).norm() >= MIN_CHORD_M)
+                    .map_or(0.0, |l| {
+                        let c = l.far - l.near;
+                        let ahead = (0.5 * (l.near.x + l.far.x)).max(0.0);
+                        let there = heading_at((s + ahead).min(len)).1;
+                        let off = wrap_angle(self.heading + c.y.atan2(c.x) - there);
                         // A tape seen either way along is the same tape.
                         if off.abs() <= std::f64::consts::FRAC_PI_2 {
                             off
@@ -1032,6 +1160,28 @@ struct FloorCheck {
 /// Where the frame's bottom third sees the floor, m ahead of the body centre (the camera's
 /// footprint starts 0.18 m ahead, SPEC §3).
 const FLOOR_AHEAD_M: f64 = 0.22;
+
+/// Following a tape, the floor ahead changing material for good is a fix along the tape where
+/// the map has that boundary: the new material must be seen for this long, s, …
+const FLOOR_FLIP_S: f64 = 0.2;
+/// … the body is then this far short of the boundary, m (where the frame's bottom third is
+/// mostly the new material: measured against the simulator's ground truth over 17 crossings,
+/// 0.146 m on average, 0.109–0.177 m) …
+pub const FLOOR_FLIP_AHEAD_M: f64 = 0.15;
+/// … and the boundary is looked for within this distance of where the estimate puts it, m, plus
+/// this fraction of the distance dead-reckoned along the tape since the last fix.
+const FLOOR_WINDOW_M: f64 = 0.15;
+const FLOOR_WINDOW_FRACTION: f64 = 0.2;
+
+/// The floor's material as last seen for good, and one seen since, for how long and over how
+/// much walking.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct FloorTransition {
+    stable: Option<Material>,
+    candidate: Option<Material>,
+    on_s: f64,
+    walked_m: f64,
+}
 /// Calibration frames at the start.
 const FLOOR_CALIBRATION_FRAMES: u32 = 10;
 /// A contradiction must last this long, s.
@@ -1140,6 +1290,8 @@ pub struct Mission {
     /// is claimed on such a place.
     unconfirmed: Option<String>,
     floor: FloorCheck,
+    floor_seen: FloorTransition,
+    floor_fixes: u32,
     rotation: RotationScale,
     /// Dead-reckoned along the tape since the last fix that places the body along it (a
     /// crossroad, a line's end, a bend's middle), m.
@@ -1498,6 +1650,8 @@ impl Mission {
             odometry: OdometryScale::default(),
             unconfirmed: None,
             floor: FloorCheck::default(),
+            floor_seen: FloorTransition::default(),
+            floor_fixes: 0,
             rotation: RotationScale::default(),
             since_along_fix_m: 0.0,
             detour: None,
@@ -1698,6 +1852,47 @@ impl Mission {
         })
     }
 
+    /// Following the tape of traversal `t`: the floor's material seen this tick; a change that
+    /// holds for [`FLOOR_FLIP_S`] is a floor fix ([`Localization::floor_fix`]).
+    fn floor_transition(&mut self, p: &Perception, dt: f64, t: Traversal) -> Option<BendFix> {
+        let colours = self.cfg.floor_colours?;
+        let gain = self.floor.gain?;
+        let seen = p
+            .floor_rgb
+            .and_then(|rgb| colours.classify(rgb.map(|v| v / gain.max(1e-6))));
+        let f = &mut self.floor_seen;
+        let Some(seen) = seen else {
+            // Between two materials: wait.
+            return None;
+        };
+        let Some(stable) = f.stable.filter(|&m| m != seen) else {
+            f.stable = Some(seen);
+            f.candidate = None;
+            return None;
+        };
+        if f.candidate != Some(seen) {
+            f.candidate = Some(seen);
+            f.on_s = 0.0;
+            f.walked_m = 0.0;
+        }
+        f.on_s += dt;
+        f.walked_m += p.moved.x;
+        if f.on_s < FLOOR_FLIP_S {
+            return None;
+        }
+        let walked = f.walked_m;
+        f.stable = Some(seen);
+        f.candidate = None;
+        let window = FLOOR_WINDOW_M + FLOOR_WINDOW_FRACTION * self.since_along_fix_m;
+        self.localization
+            .floor_fix(t, stable, seen, walked, FLOOR_FLIP_AHEAD_M, window)
+    }
+
+    /// Floor fixes so far: floor boundaries crossed where the map has them.
+    pub fn floor_fixes(&self) -> u32 {
+        self.floor_fixes
+    }
+
     /// The leg odometry's scale as measured so far.
     pub fn odometry(&self) -> &OdometryScale {
         &self.odometry
@@ -1804,6 +1999,13 @@ impl Mission {
                     self.odometry.measure(f.at_m);
                     self.since_along_fix_m = 0.0;
                 }
+                if let Some(f) = self.floor_transition(p, dt, t) {
+                    // The same for a floor boundary crossed.
+                    self.motion.shift_forward(f.shift_m);
+                    self.odometry.measure(f.at_m);
+                    self.since_along_fix_m = 0.0;
+                    self.floor_fixes += 1;
+                }
                 if was_off.is_none()
                     && self.localization.off_tape.is_some()
                     && self.unconfirmed.is_none()
@@ -1820,6 +2022,8 @@ impl Mission {
             _ => {
                 self.localization.track = None;
                 self.localization.bend_shift = None;
+                // A change of floor seen off the tape's track is no fix.
+                self.floor_seen = FloorTransition::default();
             }
         }
         if let Some(why) = self.floor_contradiction(p.floor_rgb, dt) {
@@ -2106,7 +2310,13 @@ impl Mission {
                     // A line's end counts only after a distance, so that a line lost at a
                     // curve is searched for; from an estimate that may be off along the tape,
                     // the end may come sooner by that much.
+                    // (A blind walk's follow of the tape it found is measured from where it
+                    // found it: not shortened.)
+                    let taped = traversal
+                        .and_then(|t| self.course.edges.get(t.edge))
+                        .is_some_and(|e| e.tape.is_some());
                     if command.until == Some(StopCriterion::LineLost)
+                        && taped
                         && let Some(m) = command.min_distance_m
                     {
                         command.min_distance_m =

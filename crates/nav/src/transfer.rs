@@ -165,6 +165,32 @@ pub const SEEK_MARGIN_M: f64 = 0.3;
 /// Distance over which a default seek looks for the line, m.
 pub const SEEK_DISTANCE_M: f64 = 0.6;
 
+/// A blind walk ends off its aim by a fraction of its length (the turn before it is 10 % off
+/// on floors where the feet slip, the odometry's scale up to 15 %): the seek begins this
+/// fraction of the walk earlier than [`SEEK_MARGIN_M`] and looks as much further. Measured on
+/// a randomized robot: a 1.8 m walk crossed the tape it was aimed down while still walking
+/// blind, and the seek after it found nothing.
+pub const SEEK_EARLY_FRACTION: f64 = 0.15;
+
+/// A blind walk of `walk_m` towards tape: walked blind to [`SEEK_MARGIN_M`] plus
+/// [`SEEK_EARLY_FRACTION`] of it short, then sought as far past it.
+fn walk_then_seek(q: &mut Vec<QueuedCommand>, walk_m: f64) {
+    let slack = SEEK_EARLY_FRACTION * walk_m;
+    let blind = (walk_m - SEEK_MARGIN_M - slack).max(0.0);
+    // Where the default seek would end, and the slack beyond.
+    let end = walk_m - SEEK_MARGIN_M + SEEK_DISTANCE_M + slack;
+    if blind > 0.0 {
+        q.push(QueuedCommand::new(
+            Action::WalkBlind,
+            Some(StopCriterion::DistanceM(blind)),
+        ));
+    }
+    q.push(
+        QueuedCommand::new(Action::SeekLine, Some(StopCriterion::LineFound))
+            .with_max_distance(end - blind),
+    );
+}
+
 /// A blind walk onto a dead end whose tape leaves it across the walk (45–135° to it) aims this
 /// far along that tape from its end, m: the turn on the spot before the walk errs by 10–20 % on
 /// floors where the feet slip, and a walk of 1–2 m aimed at the tape's end then passes beside
@@ -173,13 +199,25 @@ pub const SEEK_DISTANCE_M: f64 = 0.6;
 /// [`LINE_END_APPROACH_M`] onto the node.
 pub const BLIND_AIM_M: f64 = 0.4;
 
+/// … and this fraction of the walk further, within the tape's straight run from its end: a
+/// turn 20 % short of 90° puts a 1.8 m walk 0.6 m beside its aim (measured on a randomized
+/// robot).
+pub const BLIND_AIM_FRACTION: f64 = 0.35;
+
+/// … and follows the tape at least this far before its end counts, m: a line lost at once, as
+/// the body turned along it, is not the dead end (measured on a randomized robot: the tape
+/// found 1 m from its end, lost in the turn, and the dead end claimed 0.9 m from it).
+pub const BLIND_FOLLOW_MIN_M: f64 = 0.2;
+
 /// The queue of a blind walk onto the dead end at `end` from `start` (world, m), whose tape
-/// leaves it in the unit direction `tape` ([`BLIND_AIM_M`]); `None` where the tape does not
-/// leave it across the walk (the default queue then aims at the node).
+/// leaves it in the unit direction `tape`, straight for `straight_m` ([`BLIND_AIM_M`],
+/// [`BLIND_AIM_FRACTION`]); `None` where the tape does not leave it across the walk (the
+/// default queue then aims at the node).
 pub fn blind_across_queue(
     start: [f64; 2],
     end: [f64; 2],
     tape: [f64; 2],
+    straight_m: f64,
 ) -> Option<Vec<QueuedCommand>> {
     let (ax, ay) = (end[0] - start[0], end[1] - start[1]);
     let len = ax.hypot(ay);
@@ -190,10 +228,12 @@ pub fn blind_across_queue(
     if cos.abs() > std::f64::consts::FRAC_1_SQRT_2 {
         return None;
     }
-    let aim = [
-        end[0] + BLIND_AIM_M * tape[0],
-        end[1] + BLIND_AIM_M * tape[1],
-    ];
+    // Down the tape by the walk's expected error, short of the tape's first bend (and never
+    // less than the base aim).
+    let down = (BLIND_AIM_M + BLIND_AIM_FRACTION * len)
+        .min(straight_m - SEEK_MARGIN_M)
+        .max(BLIND_AIM_M);
+    let aim = [end[0] + down * tape[0], end[1] + down * tape[1]];
     let (wx, wy) = (aim[0] - start[0], aim[1] - start[1]);
     let walk = wx.hypot(wy);
     let mut q = vec![QueuedCommand::new(
@@ -202,16 +242,7 @@ pub fn blind_across_queue(
         },
         None,
     )];
-    if walk > SEEK_MARGIN_M {
-        q.push(QueuedCommand::new(
-            Action::WalkBlind,
-            Some(StopCriterion::DistanceM(walk - SEEK_MARGIN_M)),
-        ));
-    }
-    q.push(
-        QueuedCommand::new(Action::SeekLine, Some(StopCriterion::LineFound))
-            .with_max_distance(SEEK_DISTANCE_M),
-    );
+    walk_then_seek(&mut q, walk);
     q.push(QueuedCommand::new(Action::StopOnLine, None));
     q.push(QueuedCommand::new(
         Action::TurnTo {
@@ -221,7 +252,8 @@ pub fn blind_across_queue(
     ));
     q.push(
         QueuedCommand::new(Action::FollowLine, Some(StopCriterion::LineLost))
-            .with_max_distance(BLIND_AIM_M + SEEK_DISTANCE_M),
+            .with_max_distance(down + SEEK_DISTANCE_M)
+            .with_min_distance(BLIND_FOLLOW_MIN_M),
     );
     q.push(QueuedCommand::new(
         Action::WalkBlind,
@@ -255,7 +287,8 @@ pub enum EdgeEnd {
 ///   half the length (a line lost earlier, at a curve, is searched for) and fails if not seen
 ///   within 1.3 × the length + 1 m (the robot is then lost);
 /// * an edge without tape: turn to face the far node, walk blind the straight distance; when the
-///   end node has tape, stop [`SEEK_MARGIN_M`] short, seek the line for [`SEEK_DISTANCE_M`] and
+///   end node has tape, stop [`SEEK_MARGIN_M`] short (and [`SEEK_EARLY_FRACTION`] of the walk
+///   more), seek the line for [`SEEK_DISTANCE_M`] (and twice that fraction more) and
 ///   stop on it.
 pub fn default_queue(
     edge: usize,
@@ -301,14 +334,7 @@ pub fn default_queue(
             Some(StopCriterion::DistanceM(straight_m)),
         ));
     } else {
-        q.push(QueuedCommand::new(
-            Action::WalkBlind,
-            Some(StopCriterion::DistanceM(straight_m - SEEK_MARGIN_M)),
-        ));
-        q.push(
-            QueuedCommand::new(Action::SeekLine, Some(StopCriterion::LineFound))
-                .with_max_distance(SEEK_DISTANCE_M),
-        );
+        walk_then_seek(&mut q, straight_m);
         q.push(QueuedCommand::new(Action::StopOnLine, None));
     }
     q

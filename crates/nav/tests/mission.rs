@@ -1158,6 +1158,99 @@ fn bend_matching_fixes_the_distance_along_the_tape() {
     }
 }
 
+/// The one-bend tape with a grey tile across its first straight, 0.6–1.1 m along.
+fn one_bend_with_a_tile() -> Course {
+    let tile = r#"
+[[floor]]
+name = "tile"
+material = "grey"
+polygon = [[0.6, -0.5], [1.1, -0.5], [1.1, 0.5], [0.6, 0.5]]
+"#;
+    let text = ONE_BEND.replacen("[[nodes]]", &format!("{tile}\n[[nodes]]"), 1);
+    Course::parse(&text, "one bend, a tile").unwrap()
+}
+
+/// The boundaries a tape crosses: the tile's two edges across the tape, each where the map
+/// has it; none where a region's edge runs along the tape.
+#[test]
+fn floor_boundaries_are_where_the_tape_crosses_a_region() {
+    use hexapod_nav::mission::floor_boundaries;
+    let c = one_bend_with_a_tile();
+    let b = floor_boundaries(&c, c.edges[0].tape.as_ref().unwrap());
+    assert_eq!(b.len(), 2, "{b:?}");
+    assert!(
+        (b[0].at_m - 0.6).abs() < 0.01 && (b[1].at_m - 1.1).abs() < 0.01,
+        "{b:?}"
+    );
+    assert_eq!((b[0].from, b[0].to), (Material::White, Material::Grey));
+    assert_eq!((b[1].from, b[1].to), (Material::Grey, Material::White));
+    // A brown strip whose edge lies along the first 0.5 m of tape (y = 0): no fix there.
+    let strip = r#"
+[[floor]]
+name = "strip"
+material = "brown"
+polygon = [[-0.5, 0.0], [0.5, 0.0], [0.5, 0.4], [-0.5, 0.4]]
+"#;
+    let text = ONE_BEND.replacen("[[nodes]]", &format!("{strip}\n[[nodes]]"), 1);
+    let c = Course::parse(&text, "strip").unwrap();
+    let b = floor_boundaries(&c, c.edges[0].tape.as_ref().unwrap());
+    assert!(b.iter().all(|b| b.at_m > 0.6), "{b:?}");
+}
+
+/// The leg odometry 12 % short on the one-bend tape with its grey tile, bend matching off: the
+/// camera's floor colour (what the map has 0.15 m ahead of the body) turns grey and back, and
+/// each change is a fix, so past the tile the error is the odometry's since its far edge only;
+/// without the floor's colour, since the start.
+#[test]
+fn a_floor_boundary_crossed_fixes_the_distance_along_the_tape() {
+    let course = Arc::new(one_bend_with_a_tile());
+    let tape = course.edges[0].tape.clone().unwrap();
+    let colours = hexapod_nav::mission::FloorColours::default();
+    let run = |floor: bool| {
+        let mut m = Mission::new(course.clone(), 0, vec![Goal::Node(1)], scripted()).unwrap();
+        let mut g = GaitCommand::STOP;
+        let mut s = 0.0f64;
+        let mut out = Vec::new();
+        for _ in 0..20_000 {
+            let (moved, rotated) = odometry(&g);
+            s += moved.x;
+            let seen = course.material_at(&tape.point_at(s + 0.15));
+            let p = Perception {
+                line: on_line(),
+                crossroad: false,
+                moved: moved * 0.88,
+                turned_rad: rotated,
+                line_end: None,
+                floor_rgb: floor.then(|| match seen {
+                    Material::White => colours.white,
+                    Material::Grey => colours.grey,
+                    Material::Brown => colours.brown,
+                }),
+                exits: Default::default(),
+            };
+            g = m.step(&p, DT).gait;
+            if s > 1.15 {
+                let (est, _) = tape.project(&m.localization().position());
+                out.push((s, (est - s).abs()));
+            }
+            if s >= 1.45 {
+                return (out, m.floor_fixes());
+            }
+        }
+        panic!("the walk did not reach 1.45 m");
+    };
+    let (errors, fixes) = run(true);
+    assert_eq!(fixes, 2);
+    for (s, e) in errors {
+        assert!(e <= 0.12 * (s - 1.1) + 0.02, "{e} m at {s} m");
+    }
+    let (errors, fixes) = run(false);
+    assert_eq!(fixes, 0);
+    for (s, e) in errors {
+        assert!(e >= 0.12 * s - 0.03, "without the floor: {e} m at {s} m");
+    }
+}
+
 /// Following a curved line, the gait's rotation falls short of the body's (feet slip in
 /// turns): here by 60 %, and its distance by 10 %. Run the route 0 → 3 (edge a, with its
 /// quarter-turn corner, then b) and return the largest heading error on edge a and the
@@ -1456,17 +1549,37 @@ mod junction {
 /// one whose tape leaves along the walk keeps the default queue.
 #[test]
 fn a_blind_walk_aims_down_a_dead_end_tape_across_it() {
-    use hexapod_nav::transfer::{Action, BLIND_AIM_M, SEEK_MARGIN_M, blind_across_queue};
-    // From (0, 0) east to the dead end (1.5, 0), whose tape runs north.
-    let q = blind_across_queue([0.0, 0.0], [1.5, 0.0], [0.0, 1.0]).unwrap();
-    let aim_heading = BLIND_AIM_M.atan2(1.5);
+    use hexapod_nav::transfer::{
+        Action, BLIND_AIM_FRACTION, BLIND_AIM_M, SEEK_EARLY_FRACTION, SEEK_MARGIN_M,
+        blind_across_queue,
+    };
+    // From (0, 0) east to the dead end (1.5, 0), whose tape runs north, straight for 3 m: aimed
+    // 0.4 m + 0.35 × 1.5 m down it.
+    let q = blind_across_queue([0.0, 0.0], [1.5, 0.0], [0.0, 1.0], 3.0).unwrap();
+    let down = BLIND_AIM_M + BLIND_AIM_FRACTION * 1.5;
     match q[0].action {
-        Action::TurnTo { heading_rad } => assert!((heading_rad - aim_heading).abs() < 1e-12),
+        Action::TurnTo { heading_rad } => assert!((heading_rad - down.atan2(1.5)).abs() < 1e-12),
         other => panic!("{other:?}"),
     }
-    let walk = 1.5f64.hypot(BLIND_AIM_M) - SEEK_MARGIN_M;
-    assert_eq!(q[1].until, Some(StopCriterion::DistanceM(walk)));
+    let walk = 1.5f64.hypot(down);
+    let blind = walk - SEEK_MARGIN_M - SEEK_EARLY_FRACTION * walk;
+    match q[1].until {
+        Some(StopCriterion::DistanceM(d)) => assert!((d - blind).abs() < 1e-12, "{d} {blind}"),
+        other => panic!("{other:?}"),
+    }
     assert_eq!(q[2].action, Action::SeekLine);
+    // Its tape bends 0.6 m from the end: aimed 0.3 m down it, short of the bend; and never less
+    // than 0.4 m.
+    for (straight, want) in [(0.6, 0.3), (0.5, BLIND_AIM_M)] {
+        let want = want.max(BLIND_AIM_M);
+        let q = blind_across_queue([0.0, 0.0], [1.5, 0.0], [0.0, 1.0], straight).unwrap();
+        match q[0].action {
+            Action::TurnTo { heading_rad } => {
+                assert!((heading_rad - want.atan2(1.5)).abs() < 1e-12, "{straight}")
+            }
+            other => panic!("{other:?}"),
+        }
+    }
     assert_eq!(q[3].action, Action::StopOnLine);
     // Then facing south, down the tape to its end, and onto the node.
     match q[4].action {
@@ -1479,7 +1592,7 @@ fn a_blind_walk_aims_down_a_dead_end_tape_across_it() {
         Some(StopCriterion::DistanceM(LINE_END_APPROACH_M))
     );
     // A tape leaving the dead end straight on (or back towards the walk): the default queue.
-    assert!(blind_across_queue([0.0, 0.0], [1.5, 0.0], [1.0, 0.1]).is_none());
-    assert!(blind_across_queue([0.0, 0.0], [1.5, 0.0], [-1.0, 0.2]).is_none());
-    assert!(blind_across_queue([0.0, 0.0], [0.0, 0.0], [0.0, 1.0]).is_none());
+    assert!(blind_across_queue([0.0, 0.0], [1.5, 0.0], [1.0, 0.1], 3.0).is_none());
+    assert!(blind_across_queue([0.0, 0.0], [1.5, 0.0], [-1.0, 0.2], 3.0).is_none());
+    assert!(blind_across_queue([0.0, 0.0], [0.0, 0.0], [0.0, 1.0], 3.0).is_none());
 }
