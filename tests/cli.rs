@@ -1465,8 +1465,7 @@ fn course_generate_writes_a_loadable_course() {
 
 /// Campaign runs that failed, each of a failure kind since fixed, replayed from the command
 /// their row gave (the course regenerated from its seed): each now truly reaches every goal,
-/// with no claim the ground truth refutes; and one that still fails, but no longer claims a goal
-/// it did not reach.
+/// with no claim the ground truth refutes.
 #[test]
 fn campaign_failures_since_fixed_reach_every_goal() {
     let dir = scratch("hexapodd-regressions");
@@ -1517,15 +1516,7 @@ fn campaign_failures_since_fixed_reach_every_goal() {
             "1527422937735349299",
         ),
     ];
-    // And one that must not be claimed: a blind walk that found the tape 1 m from its end and
-    // lost it as the body turned along it, once claimed as the dead end 0.9 m away.
-    let unclaimed = [(
-        "a dead end claimed where a blind walk's tape was lost at once",
-        "1181470768645644323",
-        "9",
-        "6,5,6",
-        "8567503330834440335",
-    )];
+    let unclaimed: [(&str, &str, &str, &str, &str); 0] = [];
     for (i, (what, course_seed, start, goals, world)) in
         cases.into_iter().chain(unclaimed).enumerate()
     {

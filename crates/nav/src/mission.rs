@@ -1310,6 +1310,13 @@ pub struct Mission {
 pub const ONTO_TOLERANCE_M: f64 = 0.015;
 /// That walk is bounded by this time, s (then the node counts as reached where the body is).
 pub const ONTO_MAX_S: f64 = 20.0;
+/// A blind walk stopped on the line it found arrives at its node only within this distance of
+/// it, m, plus this fraction of the distance dead-reckoned since the last fix (measured on the
+/// seed's course, rapier model: a tape along the walk first seen past its end, and the body
+/// stopped on it 0.38 m beyond the dead end).
+pub const BLIND_ARRIVAL_M: f64 = 0.15;
+pub const BLIND_ARRIVAL_DRIFT: f64 = 0.15;
+
 /// Walking onto a crossroad: the shortest stride, a fraction of the stable one.
 pub const ONTO_MIN_STRIDE: f64 = 0.5;
 
@@ -2348,6 +2355,29 @@ impl Mission {
                     };
                 }
                 TransferCommand::EdgeDone => {
+                    // A blind walk that ends stopped on the line it found: that line should be
+                    // where the map has the node (a tape along the walk, first seen past its
+                    // end, would put the body beyond it).
+                    if let Some(t) = traversal
+                        && self.unconfirmed.is_none()
+                        && self
+                            .course
+                            .edges
+                            .get(t.edge)
+                            .is_some_and(|e| e.tape.is_none())
+                        && self.motion.command().action == MotionAction::StopOnLine
+                        && let Some(n) = self.course.nodes.get(t.to)
+                    {
+                        let d = (self.localization.position() - n.position).norm();
+                        let limit =
+                            BLIND_ARRIVAL_M + BLIND_ARRIVAL_DRIFT * self.localization.since_fix_m();
+                        if d > limit {
+                            self.unconfirmed = Some(format!(
+                                "the line a blind walk found is {d:.2} m from node {}, beyond {limit:.2} m",
+                                n.id
+                            ));
+                        }
+                    }
                     if let Some(t) = traversal
                         && self.unconfirmed.is_none()
                         && matches!(

@@ -172,10 +172,20 @@ pub const SEEK_DISTANCE_M: f64 = 0.6;
 /// blind, and the seek after it found nothing.
 pub const SEEK_EARLY_FRACTION: f64 = 0.15;
 
+/// Walks longer than this get the slack of [`SEEK_EARLY_FRACTION`] and
+/// [`BLIND_AIM_FRACTION`], m; shorter ones keep the seed's margins (the seed's own blind edge,
+/// 0.36 m between two dead ends, does not cross the tape early, and aimed further down it the
+/// robot reached the dead end turned off its tape).
+pub const LONG_WALK_M: f64 = 1.0;
+
 /// A blind walk of `walk_m` towards tape: walked blind to [`SEEK_MARGIN_M`] plus
 /// [`SEEK_EARLY_FRACTION`] of it short, then sought as far past it.
 fn walk_then_seek(q: &mut Vec<QueuedCommand>, walk_m: f64) {
-    let slack = SEEK_EARLY_FRACTION * walk_m;
+    let slack = if walk_m > LONG_WALK_M {
+        SEEK_EARLY_FRACTION * walk_m
+    } else {
+        0.0
+    };
     let blind = (walk_m - SEEK_MARGIN_M - slack).max(0.0);
     // Where the default seek would end, and the slack beyond.
     let end = walk_m - SEEK_MARGIN_M + SEEK_DISTANCE_M + slack;
@@ -204,11 +214,6 @@ pub const BLIND_AIM_M: f64 = 0.4;
 /// robot).
 pub const BLIND_AIM_FRACTION: f64 = 0.35;
 
-/// … and follows the tape at least this far before its end counts, m: a line lost at once, as
-/// the body turned along it, is not the dead end (measured on a randomized robot: the tape
-/// found 1 m from its end, lost in the turn, and the dead end claimed 0.9 m from it).
-pub const BLIND_FOLLOW_MIN_M: f64 = 0.2;
-
 /// The queue of a blind walk onto the dead end at `end` from `start` (world, m), whose tape
 /// leaves it in the unit direction `tape`, straight for `straight_m` ([`BLIND_AIM_M`],
 /// [`BLIND_AIM_FRACTION`]); `None` where the tape does not leave it across the walk (the
@@ -230,9 +235,14 @@ pub fn blind_across_queue(
     }
     // Down the tape by the walk's expected error, short of the tape's first bend (and never
     // less than the base aim).
-    let down = (BLIND_AIM_M + BLIND_AIM_FRACTION * len)
-        .min(straight_m - SEEK_MARGIN_M)
-        .max(BLIND_AIM_M);
+    let down = (BLIND_AIM_M
+        + if len > LONG_WALK_M {
+            BLIND_AIM_FRACTION * len
+        } else {
+            0.0
+        })
+    .min(straight_m - SEEK_MARGIN_M)
+    .max(BLIND_AIM_M);
     let aim = [end[0] + down * tape[0], end[1] + down * tape[1]];
     let (wx, wy) = (aim[0] - start[0], aim[1] - start[1]);
     let walk = wx.hypot(wy);
@@ -252,8 +262,7 @@ pub fn blind_across_queue(
     ));
     q.push(
         QueuedCommand::new(Action::FollowLine, Some(StopCriterion::LineLost))
-            .with_max_distance(down + SEEK_DISTANCE_M)
-            .with_min_distance(BLIND_FOLLOW_MIN_M),
+            .with_max_distance(down + SEEK_DISTANCE_M),
     );
     q.push(QueuedCommand::new(
         Action::WalkBlind,
