@@ -15,7 +15,7 @@ use hexapod_nav::mission::{
 };
 use hexapod_nav::motion::{LinePoints, MotionAction, MotionFailure};
 use hexapod_nav::{
-    Course, Goal, Mission, MissionConfig, MissionStatus, MotionCommand, MotionConfig,
+    Course, Goal, Material, Mission, MissionConfig, MissionStatus, MotionCommand, MotionConfig,
     MotionManager, MotionStatus, Perception, StopCriterion, TapeEstimate, Traversal,
 };
 
@@ -1199,8 +1199,8 @@ polygon = [[-0.5, 0.0], [0.5, 0.0], [0.5, 0.4], [-0.5, 0.4]]
 
 /// The leg odometry 12 % short on the one-bend tape with its grey tile, bend matching off: the
 /// camera's floor colour (what the map has 0.15 m ahead of the body) turns grey and back, and
-/// each change is a fix, so past the tile the error is the odometry's since its far edge only;
-/// without the floor's colour, since the start.
+/// each change is a fix, so past the tile the error is the odometry's since its far edge (and
+/// the fix's few centimetres); without the floor's colour, since the start.
 #[test]
 fn a_floor_boundary_crossed_fixes_the_distance_along_the_tape() {
     let course = Arc::new(one_bend_with_a_tile());
@@ -1221,7 +1221,7 @@ fn a_floor_boundary_crossed_fixes_the_distance_along_the_tape() {
                 moved: moved * 0.88,
                 turned_rad: rotated,
                 line_end: None,
-                floor_rgb: floor.then(|| match seen {
+                floor_rgb: floor.then_some(match seen {
                     Material::White => colours.white,
                     Material::Grey => colours.grey,
                     Material::Brown => colours.brown,
@@ -1242,7 +1242,9 @@ fn a_floor_boundary_crossed_fixes_the_distance_along_the_tape() {
     let (errors, fixes) = run(true);
     assert_eq!(fixes, 2);
     for (s, e) in errors {
-        assert!(e <= 0.12 * (s - 1.1) + 0.02, "{e} m at {s} m");
+        // The odometry's error since the far edge, and the fix's own: the change is seen at a
+        // tick and confirmed 0.2 s later, both by the short odometry.
+        assert!(e <= 0.12 * (s - 1.1) + 0.04, "{e} m at {s} m");
     }
     let (errors, fixes) = run(false);
     assert_eq!(fixes, 0);
