@@ -464,6 +464,14 @@ pub struct Localization {
     boundaries: Vec<Vec<FloorBoundary>>,
 }
 
+/// The point of a tape `s` m along a traversal of it (`forward`: in the tape's own direction)
+/// and the heading of that traversal there, rad.
+fn tape_pose(tape: &crate::course::Tape, forward: bool, s: f64) -> (Vector2<f64>, f64) {
+    let along = if forward { s } else { tape.length() - s };
+    let dir = tape.direction_at(along) * if forward { 1.0 } else { -1.0 };
+    (tape.point_at(along), dir.y.atan2(dir.x))
+}
+
 /// Where a tape crosses from one floor material to another: m along the tape (its own
 /// direction), the material before and after.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -667,11 +675,10 @@ impl Localization {
         }
         let shift = at - view;
         k.s = (k.s + shift).clamp(0.0, len);
-        let along = if k.forward { k.s } else { len - k.s };
-        let dir = tape.direction_at(along) * if k.forward { 1.0 } else { -1.0 };
-        k.heading = dir.y.atan2(dir.x);
-        self.position = tape.point_at(along);
-        self.heading = k.heading;
+        let (p, h) = tape_pose(tape, k.forward, k.s);
+        k.heading = h;
+        self.position = p;
+        self.heading = h;
         self.track = Some(k);
         self.since_fix_m = 0.0;
         Some(BendFix {
@@ -737,11 +744,7 @@ impl Localization {
         };
         let forward = t.is_forward(&course);
         let len = tape.length();
-        let heading_at = |s: f64| {
-            let along = if forward { s } else { len - s };
-            let dir = tape.direction_at(along) * if forward { 1.0 } else { -1.0 };
-            (tape.point_at(along), dir.y.atan2(dir.x))
-        };
+        let heading_at = |s: f64| tape_pose(tape, forward, s);
         let bends = &self.bends[t.edge.min(self.bends.len().saturating_sub(1))];
         // Bend `i` in travel order: where it starts, ends and its middle (m along the
         // traversal) and its turn (positive left).
