@@ -30,7 +30,7 @@ use crate::motion::{
 pub use crate::motion::{LinePoints, Perception};
 use crate::transfer::{
     Action, CROSSROAD_APPROACH_M, EdgeEnd, GOAL_APPROACH_MAX_M, GOAL_CROSSROAD_EXIT_M,
-    QueuedCommand, StopCriterion,
+    LINE_END_APPROACH_M, QueuedCommand, SEEK_DISTANCE_M, StopCriterion,
 };
 
 /// A mission goal (§14.3.1): reach a node, or travel an edge.
@@ -255,13 +255,29 @@ impl TransferManager {
         }
     }
 
-    /// The edge's queue is done and its end node reached: like [`TransferManager::reset`], but
-    /// the next edge knows how the robot arrived.
+    /// Go on with `more` after the edge's queue has run out: a correction decided on the way (a
+    /// blind walk that stopped on its dead end's tape beyond the end walks back along it).
+    /// Returns the command that starts; `None` without an edge being travelled or commands.
+    pub fn extend(&mut self, more: &[QueuedCommand], heading: f64) -> Option<TransferCommand> {
+        self.traversal?;
+        let first = more.first()?;
+        let command = self.resolve(first, heading);
+        self.index = self.queue.len();
+        self.queue.extend_from_slice(more);
+        self.done = false;
+        Some(TransferCommand::Start {
+            index: self.index,
+            command,
+        })
+    }
+
     /// The node of the goal being pursued (index), if the goal is a node.
     pub fn set_goal_node(&mut self, node: Option<usize>) {
         self.goal_node = node;
     }
 
+    /// The edge's queue is done and its end node reached: like [`TransferManager::reset`], but
+    /// the next edge knows how the robot arrived.
     pub fn arrived(&mut self) {
         let by = self.traversal;
         self.reset();
@@ -920,6 +936,19 @@ impl Localization {
         self.track = Some(track);
     }
 
+    /// The crossroad at node index `node` seen at `j` (body frame, m), the view turned by
+    /// `turn` (rad) against the map where a tape runs through it: the heading moves by that
+    /// turn, and the position is where the node is then seen from.
+    fn junction_fix(&mut self, node: usize, j: Vector2<f64>, turn: Option<f64>) {
+        let Some(n) = self.course.nodes.get(node) else {
+            return;
+        };
+        if let Some(t) = turn.filter(|t| t.is_finite()) {
+            self.heading = wrap_angle(self.heading - t);
+        }
+        self.position = n.position - Rotation2::new(self.heading) * j;
+    }
+
     /// Snap to a node (position = node position).
     fn arrive(&mut self, node: usize, heading: Option<f64>) {
         self.node = node;
@@ -1340,9 +1369,10 @@ pub const DETOUR_MIN_M: f64 = 0.9;
 /// view's rotation (the heading estimate's error, and the floor projection's where the camera
 /// sits off its calibration); an exit without an opposite gives the line along its branch,
 /// rotated by as much. The junction is the point nearest every line (least squares); `None`
-/// with fewer than two lines across each other, two tapes through it turned differently
-/// (by more than [`JUNCTION_MAX_SPREAD_RAD`]), or an exit farther than
-/// [`JUNCTION_MAX_RESIDUAL_M`] off its line. The matching needs the prediction nearer the
+/// with fewer than [`JUNCTION_MIN_EXITS`] exits matched, fewer than two lines across each
+/// other, two tapes through it turned differently (by more than [`JUNCTION_MAX_SPREAD_RAD`]),
+/// an exit farther than [`JUNCTION_MAX_RESIDUAL_M`] off its line, or one in view on no
+/// branch. The matching needs the prediction nearer the
 /// junction than the exits are by several times (a few centimetres against the view's
 /// 0.15–0.3 m); the caller bounds how far the junction may be from it. The tapes are taken for straight within the
 /// view's 0.3 m of the node (the course's curves have radii of 0.5 m and more, and start away
@@ -1352,47 +1382,70 @@ pub fn junction_of(
     branches: &[Vector2<f64>],
     predicted: Vector2<f64>,
 ) -> Option<Vector2<f64>> {
+    junction_and_turn_of(exits, branches, predicted).map(|(j, _)| j)
+}
+
+/// [`junction_of`], with the view's rotation against the map (rad, positive where the view
+/// turns the tapes left of the map's directions: the heading estimate is that much left of the
+/// body's), where a tape runs through the crossroad in view.
+pub fn junction_and_turn_of(
+    exits: &[Vector2<f64>],
+    branches: &[Vector2<f64>],
+    predicted: Vector2<f64>,
+) -> Option<(Vector2<f64>, Option<f64>)> {
     // The exits are matched again from each estimate: one far from the prediction may be
     // matched only once the estimate is nearer.
-    let (mut j, mut matched) = junction_from(exits, branches, predicted)?;
+    let (mut j, mut matched, mut turn) = junction_from(exits, branches, predicted)?;
     for _ in 0..3 {
-        let (next, m) = junction_from(exits, branches, j)?;
+        let (next, m, t) = junction_from(exits, branches, j)?;
         let settled = m == matched && (next - j).norm() < 1e-6;
-        (j, matched) = (next, m);
+        (j, matched, turn) = (next, m, t);
         if settled {
             break;
         }
     }
-    Some(j)
+    Some((j, turn))
 }
 
-/// One estimate of [`junction_of`] from `predicted`: the junction and how many exits were
-/// matched.
+/// One estimate of [`junction_of`] from `predicted`: the junction, how many exits were
+/// matched, and the view's rotation where a pair gave it.
 fn junction_from(
     exits: &[Vector2<f64>],
     branches: &[Vector2<f64>],
     predicted: Vector2<f64>,
-) -> Option<(Vector2<f64>, usize)> {
+) -> Option<(Vector2<f64>, usize, Option<f64>)> {
     let angle_of = |v: &Vector2<f64>| v.y.atan2(v.x);
-    // Exits matched to branches, one per branch.
+    // Exits matched to branches, one per branch, the nearest in angle first (an exit seen
+    // first must not take the branch of another that lies along it better).
     let mut matched: [Option<Vector2<f64>>; 8] = [None; 8];
-    for e in exits {
-        let v = e - predicted;
-        if v.norm() < 0.03 {
-            continue;
+    let mut taken = [false; 8];
+    let (ne, nb) = (exits.len().min(8), branches.len().min(8));
+    for _ in 0..ne.min(nb) {
+        let mut best: Option<(usize, usize, f64)> = None;
+        for (i, e) in exits.iter().take(ne).enumerate() {
+            let v = e - predicted;
+            if taken[i] || v.norm() < 0.03 {
+                continue;
+            }
+            for (k, d) in branches.iter().take(nb).enumerate() {
+                let a = wrap_angle(angle_of(&v) - angle_of(d)).abs();
+                if matched[k].is_none()
+                    && a <= JUNCTION_MAX_ANGLE_RAD
+                    && best.is_none_or(|(_, _, b)| a < b)
+                {
+                    best = Some((i, k, a));
+                }
+            }
         }
-        let best = branches
-            .iter()
-            .take(matched.len())
-            .enumerate()
-            .map(|(k, d)| (k, wrap_angle(angle_of(&v) - angle_of(d)).abs()))
-            .min_by(|x, y| x.1.total_cmp(&y.1));
-        if let Some((k, a)) = best
-            && a <= JUNCTION_MAX_ANGLE_RAD
-            && matched[k].is_none()
-        {
-            matched[k] = Some(*e);
-        }
+        let Some((i, k, _)) = best else { break };
+        taken[i] = true;
+        matched[k] = Some(exits[i]);
+    }
+    // Two exits fix any two lines across each other exactly, wherever they are (the two
+    // places where a single tape crosses the view, matched to two branches, would put a
+    // junction ahead of the body as it walks on past the crossroad): three or more, or none.
+    if matched.iter().flatten().count() < JUNCTION_MIN_EXITS {
+        return None;
     }
     // Lines through the junction: (a point, a direction, whether it came from a pair).
     let mut lines = [(Vector2::zeros(), Vector2::zeros()); 8];
@@ -1448,13 +1501,26 @@ fn junction_from(
         return None;
     }
     let j = a.try_inverse()? * b;
-    lines[..n]
+    // Every exit in view lies on a branch out of the junction (an exit that none explains
+    // means a matching gone wrong: the lines then cross anywhere).
+    let explained = |p: &Vector2<f64>| {
+        (p - j).norm() < 0.03
+            || branches.iter().take(nb).any(|d| {
+                let d = turn * d;
+                let v = p - j;
+                v.dot(&d) > 0.0 && Vector2::new(-d.y, d.x).dot(&v).abs() <= JUNCTION_MAX_RESIDUAL_M
+            })
+    };
+    (lines[..n]
         .iter()
         .all(|(p, d)| Vector2::new(-d.y, d.x).dot(&(p - j)).abs() <= JUNCTION_MAX_RESIDUAL_M)
-        .then_some((j, n + pairs))
-        .filter(|(j, _)| j.iter().all(|v| v.is_finite()))
+        && exits.iter().take(ne).all(explained))
+    .then_some((j, n + pairs, (pairs > 0).then(|| rotation / pairs as f64)))
+    .filter(|(j, _, _)| j.iter().all(|v| v.is_finite()))
 }
 
+/// A junction is fixed from at least this many exits matched to its branches.
+pub const JUNCTION_MIN_EXITS: usize = 3;
 /// The tapes through a crossroad must be turned alike in the view within this angle, rad.
 pub const JUNCTION_MAX_SPREAD_RAD: f64 = 0.1;
 /// An exit is matched to a branch within this angle, rad.
@@ -1676,9 +1742,10 @@ impl Mission {
     }
 
     /// Where the crossroad at node index `node` is, body frame, m, from where its tapes leave
-    /// the view (see [`junction_of`]), the map's branch directions there and the heading
-    /// estimate; `None` unless it is in view and the exits agree with the map.
-    fn junction(&self, p: &Perception, node: usize) -> Option<Vector2<f64>> {
+    /// the view (see [`junction_and_turn_of`]), the map's branch directions there and the
+    /// heading estimate, and the view's rotation against the map where a tape runs through it;
+    /// `None` unless it is in view and the exits agree with the map.
+    fn junction(&self, p: &Perception, node: usize) -> Option<(Vector2<f64>, Option<f64>)> {
         let c = &self.course;
         let n = c.nodes.get(node)?;
         let h = self.localization.heading();
@@ -1699,9 +1766,9 @@ impl Mission {
                 }
             }
         }
-        let j = junction_of(p.exits.as_slice(), &dirs[..k], predicted)?;
+        let (j, turn) = junction_and_turn_of(p.exits.as_slice(), &dirs[..k], predicted)?;
         let tolerance = JUNCTION_PRIOR_M + ALONG_DRIFT * self.since_along_fix_m;
-        ((j - predicted).norm() <= tolerance).then_some(j)
+        ((j - predicted).norm() <= tolerance).then_some((j, turn))
     }
 
     /// For goal `index`, reached by distance at node index `node` along traversal `t`: the
@@ -2066,7 +2133,12 @@ impl Mission {
                                 | Some(StopCriterion::CrossroadPassed(_))
                         )) =>
             {
-                if let Some(j) = self.junction(p, t.to) {
+                if let Some((j, turn)) = self.junction(p, t.to) {
+                    // The junction seen fixes the pose: the heading by the view's rotation
+                    // against the map (the leg odometry's turning errs most in these
+                    // sideways steps: on a randomized robot it reported 28° left while the
+                    // body turned 12° right), the position by where the node is seen.
+                    self.localization.junction_fix(t.to, j, turn);
                     self.onto = Some(j);
                     if !onto_walk {
                         self.motion.start(MotionCommand::new(
@@ -2314,6 +2386,14 @@ impl Mission {
                 dt,
             );
             self.traversal = traversal;
+            // A blind walk that stopped on its dead end's tape beyond the end: back along it.
+            let t_cmd = match t_cmd {
+                TransferCommand::EdgeDone => traversal
+                    .and_then(|t| self.back_to_line_end(t))
+                    .and_then(|q| self.transfer.extend(&q, self.localization.heading()))
+                    .unwrap_or(TransferCommand::EdgeDone),
+                other => other,
+            };
             match t_cmd {
                 TransferCommand::Start { index, mut command } => {
                     self.command_index = index;
@@ -2507,6 +2587,52 @@ impl Mission {
             GoalCommand::Pursue { index } => index,
             GoalCommand::Finished => usize::MAX,
         }
+    }
+
+    /// The walk back along a dead end's tape after a blind walk onto it stopped on that tape
+    /// beyond the end: the tape leaves the dead end along the walk, and a frame that missed the
+    /// end put the stop at the tape's far side of the view (on the seed's course, rapier model,
+    /// 0.38 m past node 11). Where the estimate is beyond the node along its tape by more than
+    /// the blind arrival's tolerance, the robot turns back along the tape, follows it to its
+    /// end and walks [`LINE_END_APPROACH_M`] onto the node: the line's end confirms it. `None`
+    /// where that does not apply (the walk's arrival check then judges).
+    fn back_to_line_end(&self, t: Traversal) -> Option<[QueuedCommand; 3]> {
+        if self.unconfirmed.is_some()
+            || self.course.edges.get(t.edge)?.tape.is_some()
+            || self.motion.command().action != MotionAction::StopOnLine
+            || self.course.edge_end(t.to) != EdgeEnd::LineEnd
+        {
+            return None;
+        }
+        let node = self.course.nodes.get(t.to)?.position;
+        let k = self
+            .course
+            .edges
+            .iter()
+            .position(|e| e.tape.is_some() && (e.from == t.to || e.to == t.to))?;
+        let h = self.course.departure_heading(k, t.to)?;
+        let along = Vector2::new(h.cos(), h.sin());
+        let r = self.localization.position() - node;
+        let s = r.dot(&along);
+        let lateral = (r.x * along.y - r.y * along.x).abs();
+        let limit = BLIND_ARRIVAL_M + BLIND_ARRIVAL_DRIFT * self.localization.since_fix_m();
+        if r.norm() <= limit || s <= 0.0 || lateral > limit {
+            return None;
+        }
+        Some([
+            QueuedCommand::new(
+                Action::TurnTo {
+                    heading_rad: wrap_angle(h + std::f64::consts::PI),
+                },
+                None,
+            ),
+            QueuedCommand::new(Action::FollowLine, Some(StopCriterion::LineLost))
+                .with_max_distance(s + SEEK_DISTANCE_M),
+            QueuedCommand::new(
+                Action::WalkBlind,
+                Some(StopCriterion::DistanceM(LINE_END_APPROACH_M)),
+            ),
+        ])
     }
 
     fn running_status(&self) -> MissionStatus {

@@ -1543,6 +1543,11 @@ mod junction {
         assert_eq!(junction_of(&exits, &branches, j), None);
         // One exit alone fixes no point.
         assert_eq!(junction_of(&exits[..1], &branches, j), None);
+        // Nor do the two places where one straight tape crosses the view, past the crossroad:
+        // matched to two branches, they would put a junction wherever the body is.
+        let past = Vector2::new(-0.2, 0.05);
+        let tape = [Vector2::new(0.2, 0.05), Vector2::new(0.45, 0.05)];
+        assert_eq!(junction_of(&tape, &branches, past), None);
     }
 }
 
