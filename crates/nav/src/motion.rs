@@ -303,6 +303,11 @@ pub struct MotionManager {
     ended_at_bound: bool,
     /// Forward distance walked since a crossroad was last in view, m.
     forward_since_crossroad_m: f64,
+    /// Forward distance walked since the line was last in view, m (kept across commands).
+    forward_since_line_m: f64,
+    /// The line has been in view since the command began: only then can it be lost (a line
+    /// out of view through the turn before a follow is not the line's end).
+    line_seen: bool,
     /// Where the last line seen ended in view, if it did.
     last_end: Option<Vector2<f64>>,
     /// The running command ends when the forward distance reaches this, m (see
@@ -332,6 +337,8 @@ impl MotionManager {
             scanned: false,
             ended_at_bound: false,
             forward_since_crossroad_m: 0.0,
+            forward_since_line_m: 0.0,
+            line_seen: false,
             last_end: None,
             end_at_m: None,
         })
@@ -378,6 +385,11 @@ impl MotionManager {
         }
     }
 
+    /// Distance walked forward since the line was last in view, m.
+    pub fn forward_since_line_m(&self) -> f64 {
+        self.forward_since_line_m
+    }
+
     /// Distance walked forward since the command began, m.
     pub fn forward_m(&self) -> f64 {
         self.forward_m
@@ -399,6 +411,7 @@ impl MotionManager {
         self.scanned = false;
         self.ended_at_bound = false;
         self.forward_since_crossroad_m = 0.0;
+        self.line_seen = false;
         self.end_at_m = None;
         self.tracker.reset();
         if command.action == MotionAction::StopOnLine {
@@ -419,7 +432,7 @@ impl MotionManager {
         match c {
             StopCriterion::DistanceM(d) => self.forward_m >= d,
             StopCriterion::TimeS(t) => self.elapsed_s >= t,
-            StopCriterion::LineLost => self.line.off_s >= self.cfg.line_lost_s,
+            StopCriterion::LineLost => self.line_seen && self.line.off_s >= self.cfg.line_lost_s,
             StopCriterion::LineFound => self.line.on_s >= self.cfg.line_confirm_s,
             StopCriterion::Crossroad => {
                 self.crossroad_armed && self.crossroad.on_s >= self.cfg.crossroad_confirm_s
@@ -458,6 +471,12 @@ impl MotionManager {
             self.forward_since_crossroad_m = 0.0;
         } else {
             self.forward_since_crossroad_m += p.moved.x;
+        }
+        if p.line.is_some() {
+            self.forward_since_line_m = 0.0;
+            self.line_seen = true;
+        } else {
+            self.forward_since_line_m += p.moved.x;
         }
         if self.crossroad.off_s >= self.cfg.crossroad_confirm_s {
             self.crossroad_armed = true;

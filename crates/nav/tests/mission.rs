@@ -1493,7 +1493,7 @@ fn a_floor_the_map_has_nowhere_near_stops_the_mission_lost() {
 /// cross and for a tee seen up its stem or along its bar.
 mod junction {
     use super::*;
-    use hexapod_nav::mission::junction_of;
+    use hexapod_nav::mission::{junction_and_turn_of, junction_of};
     use proptest::prelude::*;
 
     fn unit(a: f64) -> Vector2<f64> {
@@ -1528,7 +1528,40 @@ mod junction {
             prop_assert!(found.is_some(), "no junction from {exits:?}");
             let err = (found.unwrap() - j).norm();
             prop_assert!(err < 1e-9, "{err} m off");
+            // Every shape has a tape through the junction: the view's rotation is measured.
+            let turn = junction_and_turn_of(&exits, &branches, predicted).and_then(|(_, t)| t);
+            prop_assert!(turn.is_some_and(|t| (t - rotation).abs() < 1e-9), "turn {turn:?}");
         }
+    }
+
+    /// Exits seen from a four-way cross with the heading estimate 10° left of the body's and the
+    /// prediction 9 cm off (as a randomized robot saw them walking onto one): an exit matched
+    /// first in the order seen took the branch of another that lies along it better, and the
+    /// junction came out 9 cm to the side. Matched nearest-first, it is within 2 cm of where
+    /// the branches cross, and the view's rotation is the heading's error.
+    #[test]
+    fn exits_are_matched_nearest_first() {
+        let h = 0.17;
+        let branches: Vec<Vector2<f64>> = [0.0, FRAC_PI_2, PI, -FRAC_PI_2]
+            .iter()
+            .map(|a| unit(a - h))
+            .collect();
+        // The cross at (0.20, -0.02), its tapes turned by the view's −0.1 rad.
+        let j = Vector2::new(0.2, -0.02);
+        let exits: Vec<Vector2<f64>> = [
+            (-0.1, 0.42),
+            (-PI / 2.0 - 0.1, 0.1),
+            (FRAC_PI_2 - 0.1, 0.15),
+            (PI - 0.1, 0.09),
+        ]
+        .iter()
+        .map(|(a, r)| j + unit(*a) * *r)
+        .collect();
+        let predicted = Vector2::new(0.293, -0.073);
+        let (found, turn) = junction_and_turn_of(&exits, &branches, predicted).expect("a junction");
+        assert!((found - j).norm() < 0.02, "{found:?}");
+        let turn = turn.expect("a tape through it");
+        assert!((turn - (h - 0.1)).abs() < 0.02, "turn {turn}");
     }
 
     /// Exits that the map's crossroad does not explain give no junction: a cross whose two tapes
