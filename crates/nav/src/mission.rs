@@ -1539,9 +1539,9 @@ pub const ALONG_DRIFT: f64 = 0.15;
 /// line, 0.20 m. The distance grows with the square root of the map's distance the scale has
 /// been measured over (its error shrinks so), to at most [`CLAIM_MAX_ALONG_CAP_M`]. Farther,
 /// the mission stops rather than claim the goal.
-pub const CLAIM_MAX_ALONG_M: f64 = 2.0;
+pub const CLAIM_MAX_ALONG_M: f64 = 4.0;
 /// The cap of that distance, m.
-pub const CLAIM_MAX_ALONG_CAP_M: f64 = 4.0;
+pub const CLAIM_MAX_ALONG_CAP_M: f64 = 8.0;
 
 /// The turn on the spot's measured error: the ratio of the body's true turn to the gait's, as
 /// the line seen after a turn at a node shows it. Feet slip when the robot turns on the spot
