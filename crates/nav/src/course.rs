@@ -1131,6 +1131,13 @@ impl Course {
         Some(d.y.atan2(d.x))
     }
 
+    /// The first taped edge at node index `node` (at a dead end, its one tape).
+    pub fn tape_at(&self, node: usize) -> Option<usize> {
+        self.edges
+            .iter()
+            .position(|x| x.tape.is_some() && (x.from == node || x.to == node))
+    }
+
     /// How far the tape of edge `edge` runs straight from node index `node` (within 0.1 rad of
     /// its departure heading), m, in steps of 5 cm; 0 without tape.
     pub fn straight_run(&self, edge: usize, node: usize) -> f64 {
@@ -1180,10 +1187,7 @@ impl Course {
         let straight = (self.nodes[t.to].position - self.nodes[t.from].position).norm();
         if e.tape.is_none()
             && self.edge_end(t.to) == EdgeEnd::LineEnd
-            && let Some(k) = self
-                .edges
-                .iter()
-                .position(|x| x.tape.is_some() && (x.from == t.to || x.to == t.to))
+            && let Some(k) = self.tape_at(t.to)
             && let Some(h) = self.departure_heading(k, t.to)
         {
             let (a, b) = (self.nodes[t.from].position, self.nodes[t.to].position);

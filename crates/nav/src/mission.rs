@@ -2620,11 +2620,7 @@ impl Mission {
             return None;
         }
         let node = self.course.nodes.get(t.to)?.position;
-        let k = self
-            .course
-            .edges
-            .iter()
-            .position(|e| e.tape.is_some() && (e.from == t.to || e.to == t.to))?;
+        let k = self.course.tape_at(t.to)?;
         let h = self.course.departure_heading(k, t.to)?;
         let along = Vector2::new(h.cos(), h.sin());
         let r = self.localization.position() - node;
