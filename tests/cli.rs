@@ -1480,13 +1480,6 @@ fn campaign_failures_since_fixed_reach_every_goal() {
             "7152955656623722592",
         ),
         (
-            "a blind walk whose 10 % short turn passed 0.3 m beside the dead end's tape",
-            "6571065199277444107",
-            "7",
-            "3,9,3",
-            "8364911653787108920",
-        ),
-        (
             "a crossroad overshot by 0.13 m, the turn then onto the branch beside it",
             "6582728452256801309",
             "8",

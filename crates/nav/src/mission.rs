@@ -577,8 +577,16 @@ struct TapeTrack {
     s: f64,
     /// The tape's heading at `s`, rad.
     heading: f64,
-    /// The gait's rotation minus the tape's turning, leaky-integrated over
-    /// [`DISCREPANCY_WINDOW_M`] of walking, rad.
+    /// The body's heading against the tape's at `s`, rad (positive left): the tape's
+    /// direction where the line is seen, less the line's angle in the view. Following a line
+    /// the body weaves, most after a turn onto it, by up to half a radian either way.
+    offset: f64,
+    /// Ticks in a row the view's offset jumped from the gait's turning.
+    jumps: u32,
+    /// The gait's rotation minus the body's turning against the map (the tape's turning plus
+    /// the change of `offset`), leaky-integrated over [`DISCREPANCY_WINDOW_M`] of walking,
+    /// rad. The line in view turns against the body as the body weaves, so the weaving
+    /// cancels; another line, which turns otherwise than the tape, does not.
     discrepancy: f64,
     /// The next bend to fix on (index in travel order), the body's turn in the bend's
     /// direction summed since the estimate came within the bend's window, and that turn's
@@ -597,6 +605,18 @@ const LINE_MATCH_M: f64 = 0.3;
 const LINE_HEADING_MATCH_RAD: f64 = 0.6;
 const LINE_BEND_MAX_RAD: f64 = 0.1;
 const LINE_STRAIGHT_M: f64 = 0.2;
+
+/// The body's heading against the tape is measured from a chord in view at least this long,
+/// m, and only while it changes by at most this angle from the gait's turning in one tick,
+/// rad (noise is a degree; a far point that jumps onto another branch moves it by tens).
+const VIEW_OFFSET_MIN_CHORD_M: f64 = 0.2;
+const VIEW_OFFSET_JUMP_RAD: f64 = 0.15;
+/// … for this many ticks in a row at most; …
+const VIEW_OFFSET_JUMP_TICKS: u32 = 10;
+/// … and not within this distance of a crossroad, m.
+const VIEW_OFFSET_JUNCTION_CLEAR_M: f64 = 0.25;
+/// … where the tape turns by at most this angle between the body and the far point, rad.
+const VIEW_OFFSET_MAX_BEND_RAD: f64 = 0.1;
 
 /// The length over which the gait's and the tape's turning are compared, m, where the tape
 /// curves less than this, rad/m (the course's bends curve by 2 rad/m at most).
@@ -694,7 +714,7 @@ impl Localization {
         let (p, h) = tape_pose(tape, k.forward, k.s);
         k.heading = h;
         self.position = p;
-        self.heading = h;
+        self.heading = wrap_angle(h + k.offset);
         self.track = Some(k);
         self.since_fix_m = 0.0;
         Some(BendFix {
@@ -761,6 +781,34 @@ impl Localization {
         let forward = t.is_forward(&course);
         let len = tape.length();
         let heading_at = |s: f64| tape_pose(tape, forward, s);
+        // The body's heading against the tape at `s` from the line in view: the tape's
+        // direction where the chord's middle is, less the chord's angle (a tape seen either
+        // way along is the same tape).
+        let (junction_behind, junction_ahead) =
+            (course.is_crossroad(t.from), course.is_crossroad(t.to));
+        // Near a crossroad the line in view may be any of its tapes.
+        let clear = |s: f64, l: &LinePoints| {
+            !(junction_behind && s < VIEW_OFFSET_JUNCTION_CLEAR_M
+                || junction_ahead && s + l.far.norm() > len - VIEW_OFFSET_JUNCTION_CLEAR_M)
+        };
+        let view_offset = |s: f64| {
+            line.filter(|l| (l.far - l.near).norm() >= VIEW_OFFSET_MIN_CHORD_M && clear(s, l))
+                .and_then(|l| {
+                    // Where the tape is straight from the body to the far point: along a bend,
+                    // the chord's direction is not the tape's at its middle.
+                    let at = |x: f64| heading_at((s + x.max(0.0)).min(len)).1;
+                    let there = at(0.5 * (l.near.x + l.far.x));
+                    let straight = [0.0, l.near.x, l.far.x]
+                        .iter()
+                        .all(|&x| wrap_angle(at(x) - there).abs() <= VIEW_OFFSET_MAX_BEND_RAD);
+                    let c = l.far - l.near;
+                    let mut angle = c.y.atan2(c.x);
+                    if angle.abs() > std::f64::consts::FRAC_PI_2 {
+                        angle = wrap_angle(angle + std::f64::consts::PI);
+                    }
+                    straight.then(|| wrap_angle(there - angle - heading_at(s).1))
+                })
+        };
         let bends = &self.bends[t.edge.min(self.bends.len().saturating_sub(1))];
         // Bend `i` in travel order: where it starts, ends and its middle (m along the
         // traversal) and its turn (positive left).
@@ -854,9 +902,35 @@ impl Localization {
                 // the comparison waits.
                 let dh = wrap_angle(h - k.heading);
                 let bending = near_bend || dh.abs() > DISCREPANCY_MAX_CURVATURE * forward_m.abs();
+                // The offset as the gait turned it against the tape (in a bend, where the
+                // gait's rotation is no measure, as it was); the view's, unless it jumped from
+                // that (the far point on another branch ahead, a short chord's noise): the body
+                // turns smoothly.
+                let turned_offset = if bending {
+                    k.offset
+                } else {
+                    wrap_angle(k.offset + turned_rad - dh)
+                };
+                let seen = view_offset(s);
+                let jumped = seen
+                    .is_some_and(|v| wrap_angle(v - turned_offset).abs() > VIEW_OFFSET_JUMP_RAD);
+                // A view that stays away from the gait's turning for long is right, and the
+                // gait drifted (its rotation slips in turns).
+                let jumps = if jumped { k.jumps + 1 } else { 0 };
+                let offset = match seen {
+                    Some(v) if !jumped || jumps > VIEW_OFFSET_JUMP_TICKS => v,
+                    _ => turned_offset,
+                };
+                let jumps = if jumps > VIEW_OFFSET_JUMP_TICKS {
+                    0
+                } else {
+                    jumps
+                };
                 TapeTrack {
                     s,
                     heading: h,
+                    offset,
+                    jumps,
                     discrepancy: if fix.is_some() {
                         0.0
                     } else {
@@ -864,7 +938,7 @@ impl Localization {
                             + if bending {
                                 0.0
                             } else {
-                                wrap_angle(turned_rad - dh)
+                                wrap_angle(turned_rad - dh - wrap_angle(offset - k.offset))
                             }
                     },
                     bend,
@@ -888,7 +962,7 @@ impl Localization {
                 // crosses it is another tape. (Within the tolerance the track starts as
                 // before, the heading the tape's.)
                 let crossing = line
-                    .filter(|l| (l.far - l.near).norm() >= MIN_CHORD_M)
+                    .filter(|l| (l.far - l.near).norm() >= MIN_CHORD_M && clear(s, l))
                     .map_or(0.0, |l| {
                         let c = l.far - l.near;
                         let ahead = (0.5 * (l.near.x + l.far.x)).max(0.0);
@@ -912,6 +986,10 @@ impl Localization {
                     forward,
                     s,
                     heading: h,
+                    // From the view, or else the dead-reckoned heading's (within the
+                    // tolerance of the tape's, as the line crossing shows).
+                    offset: view_offset(s).unwrap_or_else(|| wrap_angle(self.heading - h)),
+                    jumps: 0,
                     discrepancy: 0.0,
                     bend,
                     bend_turn: 0.0,
@@ -925,6 +1003,7 @@ impl Localization {
         self.bend_shift = fix;
         let (p, h) = heading_at(track.s);
         self.position = p;
+        let h = wrap_angle(h + track.offset);
         if track.discrepancy.abs() > self.tape_tolerance_rad {
             // Not this tape: go on from the gait's heading.
             self.heading = wrap_angle(h + track.discrepancy);

@@ -8,7 +8,7 @@ use std::sync::Arc;
 use hexapod_nav::transfer::{CROSSROAD_APPROACH_M, GOAL_CROSSROAD_EXIT_M, LINE_END_APPROACH_M};
 
 use hexapod_kinematics::GaitCommand;
-use hexapod_kinematics::nalgebra::Vector2;
+use hexapod_kinematics::nalgebra::{Rotation2, Vector2};
 use hexapod_nav::mission::{
     GoalCommand, GoalEvents, GoalManager, MissionFailure, PathCommand, PathEvents, PathManager,
     TransferCommand, TransferEvents, TransferManager,
@@ -1156,6 +1156,76 @@ fn bend_matching_fixes_the_distance_along_the_tape() {
             "without bend matching: {e} m at {s} m"
         );
     }
+}
+
+/// On the one-bend tape's first straight, the body turns away from the tape by `offset(s)`
+/// (rad, positive left) `s` m along, besides the gait's own turns, and the gait measures it
+/// all exactly. With `line_turns` the line in view turns against the body, as the tape does
+/// when the body weaves on it; without, it stays dead ahead, as another line that the body
+/// follows does. Walk to 1.3 m and return the largest heading error against the body's from
+/// 0.3 m to 0.9 m and the reason the place is unconfirmed, if any.
+fn turning_away(offset: impl Fn(f64) -> f64, line_turns: bool) -> (f64, Option<String>) {
+    let course = Arc::new(Course::parse(ONE_BEND, "one bend").unwrap());
+    let mut m = Mission::new(course, 0, vec![Goal::Node(1)], MissionConfig::default()).unwrap();
+    let mut g = GaitCommand::STOP;
+    let (mut s, mut body, mut worst) = (0.0f64, 0.0f64, 0.0f64);
+    while s < 1.3 {
+        let (moved, rotated) = odometry(&g);
+        let turn = rotated + offset(s + moved.x) - offset(s);
+        s += moved.x;
+        body += turn;
+        let view = if line_turns {
+            Rotation2::new(-body)
+        } else {
+            Rotation2::identity()
+        };
+        let p = Perception {
+            line: Some(LinePoints {
+                near: view * Vector2::new(0.18, 0.0),
+                far: view * Vector2::new(0.48, 0.0),
+                tape: None,
+            }),
+            crossroad: false,
+            moved,
+            turned_rad: turn,
+            line_end: None,
+            floor_rgb: None,
+            exits: Default::default(),
+        };
+        g = m.step(&p, DT).gait;
+        if (0.3..0.9).contains(&s) && line_turns {
+            let err = hexapod_nav::course::wrap_angle(m.localization().heading() - body);
+            worst = worst.max(err.abs());
+        }
+    }
+    (worst, m.unconfirmed().map(str::to_string))
+}
+
+/// A body that weaves on the tape by half a radian and more either way, as it does after a
+/// turn onto a line, is still on it: the line in view turns against the body, and the
+/// heading follows the body's. (Taking the body's heading for the tape's, the weave alone
+/// once read as another line.) A body that turns a quarter turn while the line in view stays
+/// ahead follows another line, and the place is unconfirmed.
+#[test]
+fn a_body_weaving_on_the_tape_is_on_it_and_one_turning_with_its_line_is_not() {
+    let weave = |s: f64| {
+        if (0.3..0.9).contains(&s) {
+            0.9 * (std::f64::consts::TAU * (s - 0.3) / 0.6).sin()
+        } else {
+            0.0
+        }
+    };
+    let (worst, unconfirmed) = turning_away(weave, true);
+    assert_eq!(unconfirmed, None);
+    assert!(worst < 0.05, "heading off by {worst} rad");
+    let away = |s: f64| (FRAC_PI_2 * (s - 0.3) / 0.3).clamp(0.0, FRAC_PI_2);
+    let (_, unconfirmed) = turning_away(away, false);
+    assert!(
+        unconfirmed
+            .as_deref()
+            .is_some_and(|w| w.contains("did not turn as the tape")),
+        "{unconfirmed:?}"
+    );
 }
 
 /// The one-bend tape with a grey tile across its first straight, 0.6–1.1 m along.
