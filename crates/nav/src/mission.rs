@@ -618,6 +618,10 @@ const VIEW_OFFSET_JUNCTION_CLEAR_M: f64 = 0.25;
 /// … where the tape turns by at most this angle between the body and the far point, rad.
 const VIEW_OFFSET_MAX_BEND_RAD: f64 = 0.1;
 
+/// Leaving a node that is no crossroad, the line in view is taken for its tape within this
+/// distance along it, m.
+const SOLE_TAPE_M: f64 = 0.5;
+
 /// The length over which the gait's and the tape's turning are compared, m, where the tape
 /// curves less than this, rad/m (the course's bends curve by 2 rad/m at most).
 const DISCREPANCY_WINDOW_M: f64 = 0.5;
@@ -975,7 +979,12 @@ impl Localization {
                             wrap_angle(off + std::f64::consts::PI)
                         }
                     });
-                if crossing.abs() > self.tape_tolerance_rad {
+                // Leaving a node that is no crossroad, the line in view is its tape (a dead
+                // end has one, a node on a line two in line): what crosses it is the heading's
+                // error (the leg odometry's turning errs most in the turns onto a line's end
+                // and back), which the view measures.
+                let sole = !junction_behind && s <= SOLE_TAPE_M;
+                if crossing.abs() > self.tape_tolerance_rad && !sole {
                     // Not this tape: go on from the dead-reckoned heading.
                     self.track = None;
                     self.off_tape = Some(t.edge);
@@ -986,9 +995,10 @@ impl Localization {
                     forward,
                     s,
                     heading: h,
-                    // From the view, or else the dead-reckoned heading's (within the
-                    // tolerance of the tape's, as the line crossing shows).
-                    offset: view_offset(s).unwrap_or_else(|| wrap_angle(self.heading - h)),
+                    // From the view: the chord's, or else the dead-reckoned heading's less the
+                    // crossing.
+                    offset: view_offset(s)
+                        .unwrap_or_else(|| wrap_angle(self.heading - crossing - h)),
                     jumps: 0,
                     discrepancy: 0.0,
                     bend,

@@ -1228,6 +1228,47 @@ fn a_body_weaving_on_the_tape_is_on_it_and_one_turning_with_its_line_is_not() {
     );
 }
 
+/// Leaving the one-bend tape's dead end with the heading estimate 0.9 rad off (the leg
+/// odometry's turning errs most in the turns onto a line's end and back), the body truly
+/// along the tape: the line in view crosses the tape by the estimate's error, and there, where
+/// the dead end's one tape is the only line, it fixes the heading rather than read as another
+/// line.
+#[test]
+fn leaving_a_dead_end_the_line_in_view_fixes_the_heading() {
+    let course = Arc::new(Course::parse(ONE_BEND, "one bend").unwrap());
+    let cfg = MissionConfig {
+        initial_heading_rad: Some(-FRAC_PI_2 + 0.9),
+        ..MissionConfig::default()
+    };
+    let mut m = Mission::new(course, 1, vec![Goal::Node(0)], cfg).unwrap();
+    let mut g = GaitCommand::STOP;
+    // The body's true turn from the tape's direction.
+    let (mut s, mut body) = (0.0, 0.0);
+    while s < 0.6 {
+        let (moved, rotated) = odometry(&g);
+        s += moved.x;
+        body += rotated;
+        let view = Rotation2::new(-body);
+        let p = Perception {
+            line: Some(LinePoints {
+                near: view * Vector2::new(0.18, 0.0),
+                far: view * Vector2::new(0.48, 0.0),
+                tape: None,
+            }),
+            crossroad: false,
+            moved,
+            turned_rad: rotated,
+            line_end: None,
+            floor_rgb: None,
+            exits: Default::default(),
+        };
+        g = m.step(&p, DT).gait;
+    }
+    assert_eq!(m.unconfirmed(), None);
+    let err = hexapod_nav::course::wrap_angle(m.localization().heading() + FRAC_PI_2 - body);
+    assert!(err.abs() < 0.05, "heading off by {err} rad");
+}
+
 /// The one-bend tape with a grey tile across its first straight, 0.6–1.1 m along.
 fn one_bend_with_a_tile() -> Course {
     let tile = r#"
