@@ -583,6 +583,9 @@ struct TapeTrack {
     offset: f64,
     /// Ticks in a row the view's offset jumped from the gait's turning.
     jumps: u32,
+    /// Whether `offset` stands for the body's heading against the tape: the view measured it
+    /// this tick, or the gait turned it near a crossroad.
+    viewed: bool,
     /// The gait's rotation minus the body's turning against the map (the tape's turning plus
     /// the change of `offset`), leaky-integrated over [`DISCREPANCY_WINDOW_M`] of walking,
     /// rad. The line in view turns against the body as the body weaves, so the weaving
@@ -714,11 +717,19 @@ impl Localization {
             return None;
         }
         let shift = at - view;
+        let before = k.s;
         k.s = (k.s + shift).clamp(0.0, len);
+        // The bend being matched was seen at distances the estimate has now moved by as much:
+        // its centroid moves with them (else the bend's fix would correct the error again).
+        k.bend_moment += (k.s - before) * k.bend_turn;
         let (p, h) = tape_pose(tape, k.forward, k.s);
         k.heading = h;
         self.position = p;
-        self.heading = wrap_angle(h + k.offset);
+        self.heading = if k.viewed {
+            wrap_angle(h + k.offset)
+        } else {
+            h
+        };
         self.track = Some(k);
         self.since_fix_m = 0.0;
         Some(BendFix {
@@ -921,8 +932,15 @@ impl Localization {
                 // A view that stays away from the gait's turning for long is right, and the
                 // gait drifted (its rotation slips in turns).
                 let jumps = if jumped { k.jumps + 1 } else { 0 };
+                // Taking the view's offset after it stayed away: the offset was unobserved,
+                // and the step to it is no turn of the body's.
+                let reanchored = jumped && jumps > VIEW_OFFSET_JUMP_TICKS;
+                // Near a crossroad, where the view is not used, the offset the gait turned
+                // stands for the body's (the approach turns the body by tens of degrees).
+                let viewed = seen.is_some() && (!jumped || reanchored)
+                    || seen.is_none() && line.is_some_and(|l| !clear(s, &l));
                 let offset = match seen {
-                    Some(v) if !jumped || jumps > VIEW_OFFSET_JUMP_TICKS => v,
+                    Some(v) if viewed => v,
                     _ => turned_offset,
                 };
                 let jumps = if jumps > VIEW_OFFSET_JUMP_TICKS {
@@ -935,11 +953,12 @@ impl Localization {
                     heading: h,
                     offset,
                     jumps,
+                    viewed,
                     discrepancy: if fix.is_some() {
                         0.0
                     } else {
                         discrepancy * (-forward_m.abs() / DISCREPANCY_WINDOW_M).exp()
-                            + if bending {
+                            + if bending || reanchored {
                                 0.0
                             } else {
                                 wrap_angle(turned_rad - dh - wrap_angle(offset - k.offset))
@@ -1000,6 +1019,7 @@ impl Localization {
                     offset: view_offset(s)
                         .unwrap_or_else(|| wrap_angle(self.heading - crossing - h)),
                     jumps: 0,
+                    viewed: view_offset(s).is_some(),
                     discrepancy: 0.0,
                     bend,
                     bend_turn: 0.0,
@@ -1013,15 +1033,20 @@ impl Localization {
         self.bend_shift = fix;
         let (p, h) = heading_at(track.s);
         self.position = p;
-        let h = wrap_angle(h + track.offset);
         if track.discrepancy.abs() > self.tape_tolerance_rad {
             // Not this tape: go on from the gait's heading.
-            self.heading = wrap_angle(h + track.discrepancy);
+            self.heading = wrap_angle(h + track.offset + track.discrepancy);
             self.track = None;
             self.off_tape = Some(t.edge);
             return;
         }
-        self.heading = h;
+        // The body's heading where its offset stands (see `TapeTrack::viewed`); else the
+        // tape's (in bends and at a line's end the gait's turning is no measure of it).
+        self.heading = if track.viewed {
+            wrap_angle(h + track.offset)
+        } else {
+            h
+        };
         self.track = Some(track);
     }
 
