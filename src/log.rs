@@ -504,6 +504,9 @@ impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for LiveNotices {
     }
 }
 
+/// Messages queued per live client, data and control alike.
+const LIVE_BACKLOG: usize = 8192;
+
 /// Start the Foxglove WebSocket server on 127.0.0.1:`port` (0: any free port); the port it
 /// listens on. A client that subscribes to a scene after it was published gets it again.
 pub fn serve_live(port: u16) -> Result<u16> {
@@ -514,8 +517,11 @@ pub fn serve_live(port: u16) -> Result<u16> {
         LiveNotices.with_filter(Targets::new().with_target("foxglove", tracing::Level::ERROR)),
     ));
     let latched = LATCHED.get_or_init(Default::default).clone();
+    // A client that stalls (a loaded machine) is dropped once its control queue fills; a
+    // deeper queue than the default 1 024 rides out a stall of several seconds.
     let server = foxglove::WebSocketServer::new()
         .name("hexapodd")
+        .message_backlog_size(LIVE_BACKLOG)
         .bind("127.0.0.1", port)
         .listener(Arc::new(SceneOnSubscribe(latched)))
         .start_blocking()
