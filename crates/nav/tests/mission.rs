@@ -1158,6 +1158,24 @@ fn bend_matching_fixes_the_distance_along_the_tape() {
     }
 }
 
+/// The straight line ahead of the body as [`on_line`] has it, turned in the view by `view`,
+/// with one tick's odometry.
+fn turned_view(view: Rotation2<f64>, moved: Vector2<f64>, turned_rad: f64) -> Perception {
+    Perception {
+        line: Some(LinePoints {
+            near: view * Vector2::new(0.18, 0.0),
+            far: view * Vector2::new(0.48, 0.0),
+            tape: None,
+        }),
+        crossroad: false,
+        moved,
+        turned_rad,
+        line_end: None,
+        floor_rgb: None,
+        exits: Default::default(),
+    }
+}
+
 /// On the one-bend tape's first straight, the body turns away from the tape by `offset(s)`
 /// (rad, positive left) `s` m along, besides the gait's own turns, and the gait measures it
 /// all exactly. With `line_turns` the line in view turns against the body, as the tape does
@@ -1179,19 +1197,7 @@ fn turning_away(offset: impl Fn(f64) -> f64, line_turns: bool) -> (f64, Option<S
         } else {
             Rotation2::identity()
         };
-        let p = Perception {
-            line: Some(LinePoints {
-                near: view * Vector2::new(0.18, 0.0),
-                far: view * Vector2::new(0.48, 0.0),
-                tape: None,
-            }),
-            crossroad: false,
-            moved,
-            turned_rad: turn,
-            line_end: None,
-            floor_rgb: None,
-            exits: Default::default(),
-        };
+        let p = turned_view(view, moved, turn);
         g = m.step(&p, DT).gait;
         if (0.3..0.9).contains(&s) && line_turns {
             let err = hexapod_nav::course::wrap_angle(m.localization().heading() - body);
@@ -1249,19 +1255,7 @@ fn leaving_a_dead_end_the_line_in_view_fixes_the_heading() {
         s += moved.x;
         body += rotated;
         let view = Rotation2::new(-body);
-        let p = Perception {
-            line: Some(LinePoints {
-                near: view * Vector2::new(0.18, 0.0),
-                far: view * Vector2::new(0.48, 0.0),
-                tape: None,
-            }),
-            crossroad: false,
-            moved,
-            turned_rad: rotated,
-            line_end: None,
-            floor_rgb: None,
-            exits: Default::default(),
-        };
+        let p = turned_view(view, moved, rotated);
         g = m.step(&p, DT).gait;
     }
     assert_eq!(m.unconfirmed(), None);
