@@ -1494,17 +1494,46 @@ fn campaign_failures_since_fixed_reach_every_goal() {
             "5,10,2",
             "8097346600997048196",
         ),
+        (
+            "back at a crossroad for a fix, the body circled beside it; a new track along the \
+             tape took the tape's heading while the body faced 160° away, and a goal was \
+             claimed 1.52 m off on another branch",
+            "1401752927431222054",
+            "8",
+            "10,9,7",
+            "1675851059054267751",
+        ),
+        (
+            "a goal 0.7 m past a bend at the tape's end, 2.8 m of dead reckoning from the last \
+             fix: the bend's window would have closed beyond the goal, which was claimed \
+             0.28 m past on the dead reckoning",
+            "3060247866096368036",
+            "5",
+            "6,7,4",
+            "251825363491026594",
+        ),
     ];
     // Runs that must claim nothing the ground truth refutes, finished or not.
-    let unclaimed = [(
-        "a blind walk whose turn was 20 % short, 0.6 m beside its aim 0.4 m down the tape; \
-         later the follow back along the tape found no line, and the dead end, 0.6 m off by \
-         dead reckoning, is refused rather than claimed",
-        "7500632845720704672",
-        "6",
-        "0,7,3",
-        "1527422937735349299",
-    )];
+    let unclaimed = [
+        (
+            "a blind walk whose turn was 20 % short, 0.6 m beside its aim 0.4 m down the tape; \
+             later the follow back along the tape found no line, and the dead end, 0.6 m off \
+             by dead reckoning, is refused rather than claimed",
+            "7500632845720704672",
+            "6",
+            "0,7,3",
+            "1527422937735349299",
+        ),
+        (
+            "back at a crossroad for a fix, the body circled beside it, turned 100° from the \
+             tape while the track went on along it, and a goal was claimed 1.07 m off; the \
+             body facing across the tape now ends the track, and the goal is not claimed",
+            "3328496511064615443",
+            "5",
+            "4,2,0",
+            "8333070448247688847",
+        ),
+    ];
     for (i, (what, course_seed, start, goals, world)) in
         cases.into_iter().chain(unclaimed).enumerate()
     {

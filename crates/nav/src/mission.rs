@@ -546,7 +546,7 @@ pub fn floor_boundaries(course: &Course, tape: &crate::course::Tape) -> Vec<Floo
 pub struct BendFix {
     /// The correction along the tape, m (positive: the body was further than estimated).
     pub shift_m: f64,
-    /// Where the bend's middle is, m along the tape from the traversal's start.
+    /// Where the fix puts the body, m along the tape from the traversal's start.
     pub at_m: f64,
 }
 
@@ -562,6 +562,17 @@ const BEND_WINDOW_M: f64 = 0.3;
 /// … plus this fraction of the distance walked since the last fix (the odometry's error
 /// grows with it).
 const BEND_WINDOW_FRACTION: f64 = 0.2;
+/// The body's turning through a bend is centred this far past the bend's middle, m (the line
+/// tracker steers by the tape under the body, fitted from behind it). Measured on generated
+/// courses and randomized robots, 214 bend fixes against the simulator's truth: after the
+/// fixes made more than 1.2 m from the last one, the estimate was still 0.033–0.042 m behind
+/// the body.
+const BEND_TURN_LAG_M: f64 = 0.035;
+
+/// A bend's window closes this far before the tape's end, m, less the estimate's growth of
+/// the window (see [`BEND_WINDOW_FRACTION`]), but no nearer the bend's end than this, m.
+const BEND_END_MARGIN_M: f64 = 0.05;
+const BEND_MIN_TAIL_M: f64 = 0.15;
 
 /// Dead reckoning along a tape: following the line, the body moves along it, so its position
 /// is the tape's point at the distance walked and its heading the tape's direction there.
@@ -620,6 +631,12 @@ const VIEW_OFFSET_JUMP_TICKS: u32 = 10;
 const VIEW_OFFSET_JUNCTION_CLEAR_M: f64 = 0.25;
 /// … where the tape turns by at most this angle between the body and the far point, rad.
 const VIEW_OFFSET_MAX_BEND_RAD: f64 = 0.1;
+
+/// A body facing more than this angle away from the tape's direction does not follow it, rad:
+/// a track starts only with the dead-reckoned heading within it, where no line in view measures
+/// the heading against the tape, and ends when the gait turns the body beyond it (after a turn
+/// onto a line the body weaves on it by up to 0.9 rad).
+const TRACK_MAX_FACING_RAD: f64 = std::f64::consts::FRAC_PI_2;
 
 /// Leaving a node that is no crossroad, the line in view is taken for its tape within this
 /// distance along it, m.
@@ -878,9 +895,14 @@ impl Localization {
                     }
                     // The window closes its width past the bend's end, or short of the next
                     // bend's window.
+                    // And before the body can have reached the tape's end, where the node
+                    // is (the estimate may be behind it by the window's growth): a goal
+                    // there is claimed on the fix, not on the dead reckoning.
+                    let late = window - BEND_WINDOW_M;
                     let close = bend_at(bend + 1)
                         .map_or(f64::INFINITY, |(next, _, _, _)| next - window - 0.05)
-                        .min(end + window);
+                        .min(end + window)
+                        .min((len - late - BEND_END_MARGIN_M).max(end + BEND_MIN_TAIL_M));
                     // Bends too near each other for their windows: no contradiction from one.
                     let crowded = close < end;
                     if s > close {
@@ -888,11 +910,12 @@ impl Localization {
                         if bend_turn >= BEND_SEEN_FRACTION * turn.abs()
                             && (mid - centroid).abs() <= window + 0.1
                         {
+                            let shift = mid + BEND_TURN_LAG_M - centroid;
                             fix = Some(BendFix {
-                                shift_m: mid - centroid,
-                                at_m: s + (mid - centroid),
+                                shift_m: shift,
+                                at_m: s + shift,
                             });
-                            s += mid - centroid;
+                            s += shift;
                             discrepancy = 0.0;
                         } else if !crowded && bend_turn < BEND_MISSED_FRACTION * turn.abs() {
                             // The window passed without the body turning through the bend:
@@ -926,6 +949,16 @@ impl Localization {
                 } else {
                     wrap_angle(k.offset + turned_rad - dh)
                 };
+                if turned_offset.abs() > TRACK_MAX_FACING_RAD {
+                    // The body faces across the tape or against it (it circles at a
+                    // crossroad, or took a branch there): it does not follow this tape.
+                    let (p, _) = heading_at(s);
+                    self.position = p;
+                    self.heading = wrap_angle(h + turned_offset);
+                    self.track = None;
+                    self.off_tape = Some(t.edge);
+                    return;
+                }
                 let seen = view_offset(s);
                 let jumped = seen
                     .is_some_and(|v| wrap_angle(v - turned_offset).abs() > VIEW_OFFSET_JUMP_RAD);
@@ -984,9 +1017,9 @@ impl Localization {
                 // direction where the view is (a bend's chord turns with it): a line that
                 // crosses it is another tape. (Within the tolerance the track starts as
                 // before, the heading the tape's.)
-                let crossing = line
+                let measured = line
                     .filter(|l| (l.far - l.near).norm() >= MIN_CHORD_M && clear(s, l))
-                    .map_or(0.0, |l| {
+                    .map(|l| {
                         let c = l.far - l.near;
                         let ahead = (0.5 * (l.near.x + l.far.x)).max(0.0);
                         let there = heading_at((s + ahead).min(len)).1;
@@ -998,12 +1031,18 @@ impl Localization {
                             wrap_angle(off + std::f64::consts::PI)
                         }
                     });
+                let crossing = measured.unwrap_or(0.0);
+                // With no line to measure it by, a body that faces across or against the tape
+                // by the dead reckoning is not following it (a search's or a turn's heading,
+                // near a crossroad whose branches all look alike).
+                let facing_away =
+                    measured.is_none() && wrap_angle(self.heading - h).abs() > TRACK_MAX_FACING_RAD;
                 // Leaving a node that is no crossroad, the line in view is its tape (a dead
                 // end has one, a node on a line two in line): what crosses it is the heading's
                 // error (the leg odometry's turning errs most in the turns onto a line's end
                 // and back), which the view measures.
                 let sole = !junction_behind && s <= SOLE_TAPE_M;
-                if crossing.abs() > self.tape_tolerance_rad && !sole {
+                if facing_away || crossing.abs() > self.tape_tolerance_rad && !sole {
                     // Not this tape: go on from the dead-reckoned heading.
                     self.track = None;
                     self.off_tape = Some(t.edge);

@@ -1158,6 +1158,128 @@ fn bend_matching_fixes_the_distance_along_the_tape() {
     }
 }
 
+/// A corner 0.8 m before a goal where two tapes meet in line (nothing to see there): the
+/// tape's first straight is 1.5 m, its corner a quarter turn of 0.5 m radius.
+const BEND_THEN_GOAL: &str = r#"
+name = "a bend, then a goal"
+tape_width_m = 0.019
+[[floor]]
+name = "hall"
+material = "white"
+polygon = [[-1.0, -1.0], [4.0, -1.0], [4.0, 4.0], [-1.0, 4.0]]
+[[nodes]]
+id = 0
+position = [0.0, 0.0]
+kind = "start"
+[[nodes]]
+id = 1
+position = [2.0, 1.3]
+kind = "goal"
+[[nodes]]
+id = 2
+position = [2.0, 2.3]
+kind = "dead_end"
+[[edges]]
+name = "a"
+from = 0
+to = 1
+length_m = 3.085
+kind = "line"
+waypoints = [[2.0, 0.0]]
+corner_radius_m = 0.5
+[[edges]]
+name = "b"
+from = 1
+to = 2
+length_m = 1.0
+kind = "line"
+"#;
+
+/// The leg odometry 12 % short, and a goal 0.8 m past a corner that is 2.3 m from the last
+/// fix: the corner's window, as wide as the dead reckoning's error may be, would close only
+/// beyond the goal. It closes before the body can have reached the goal, so the goal is
+/// claimed on the corner's fix (within 0.15 m of the body), not on the dead reckoning.
+#[test]
+fn a_bend_just_before_a_goal_fixes_the_estimate_before_the_goal_is_claimed() {
+    let course = Arc::new(Course::parse(BEND_THEN_GOAL, "bend, goal").unwrap());
+    let cfg = MissionConfig {
+        detour_min_m: None,
+        claim_max_along_m: None,
+        ..MissionConfig::default()
+    };
+    let mut m = Mission::new(course.clone(), 0, vec![Goal::Node(1)], cfg).unwrap();
+    let a = course.edges[0].tape.clone().unwrap();
+    let heading = |s: f64| {
+        let d = a.direction_at(s.min(a.length()));
+        d.y.atan2(d.x)
+    };
+    let mut g = GaitCommand::STOP;
+    let mut s = 0.0f64;
+    for _ in 0..20_000 {
+        let (moved, rotated) = odometry(&g);
+        let turn = hexapod_nav::course::wrap_angle(heading(s + moved.x) - heading(s));
+        s += moved.x;
+        let p = Perception {
+            line: on_line(),
+            crossroad: false,
+            moved: moved * 0.88,
+            turned_rad: rotated + turn,
+            line_end: None,
+            floor_rgb: None,
+            exits: Default::default(),
+        };
+        let out = m.step(&p, DT);
+        g = out.gait;
+        match out.status {
+            MissionStatus::Finished => {
+                let past = s - a.length();
+                assert!(past.abs() < 0.15, "claimed {past} m past the goal");
+                return;
+            }
+            MissionStatus::Stopped(why) => panic!("stopped: {why:?}"),
+            _ => {}
+        }
+    }
+    panic!("the goal was never claimed");
+}
+
+/// A body that turns on the spot until it faces across its tape (as it does circling at a
+/// crossroad), the line in view turning against it as its own tape would, does not follow the
+/// tape any more: its place is unconfirmed. (Before, the view's angle folded at a quarter turn
+/// — a tape seen either way along is the same tape — the track went on, and a goal was
+/// claimed on the wrong branch.)
+#[test]
+fn a_body_facing_across_its_tape_does_not_follow_it() {
+    let course = Arc::new(Course::parse(ONE_BEND, "one bend").unwrap());
+    let mut m = Mission::new(course, 0, vec![Goal::Node(1)], MissionConfig::default()).unwrap();
+    let (mut s, mut body) = (0.0f64, 0.0f64);
+    let mut facing = Vec::new();
+    while body < 2.0 {
+        let (moved, turned) = if s < 0.3 {
+            (Vector2::new(0.002, 0.0), 0.0)
+        } else {
+            (Vector2::new(0.0005, 0.0), 0.01)
+        };
+        s += moved.x;
+        body += turned;
+        m.step(&turned_view(Rotation2::new(-body), moved, turned), DT);
+        if m.unconfirmed().is_some() {
+            facing.push(body);
+        }
+    }
+    let first = facing.first().copied();
+    assert!(
+        m.unconfirmed()
+            .is_some_and(|w| w.contains("did not turn as the tape")),
+        "{:?}",
+        m.unconfirmed()
+    );
+    assert!(
+        first.is_some_and(|b| b > 1.0),
+        "off the tape at {first:?} rad"
+    );
+}
+
 /// The straight line ahead of the body as [`on_line`] has it, turned in the view by `view`,
 /// with one tick's odometry.
 fn turned_view(view: Rotation2<f64>, moved: Vector2<f64>, turned_rad: f64) -> Perception {
