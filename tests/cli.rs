@@ -1512,6 +1512,15 @@ fn campaign_failures_since_fixed_reach_every_goal() {
             "6,7,4",
             "251825363491026594",
         ),
+        (
+            "a blind walk that drifted 0.15 m beside its dead end and stopped on the tape \
+             0.29 m past it, inside the blind arrival's tolerance: the dead end was taken for \
+             reached there, and a goal 0.6 m on was claimed 0.30 m past",
+            "6844770378713932666",
+            "6",
+            "3,0,5",
+            "7148440133740345995",
+        ),
     ];
     // Runs that must claim nothing the ground truth refutes, finished or not.
     let unclaimed = [

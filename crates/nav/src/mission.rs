@@ -2780,7 +2780,15 @@ impl Mission {
         let s = r.dot(&along);
         let lateral = (r.x * along.y - r.y * along.x).abs();
         let limit = BLIND_ARRIVAL_M + BLIND_ARRIVAL_DRIFT * self.localization.since_fix_m();
-        if r.norm() <= limit || s <= 0.0 || lateral > limit {
+        // Stopped on the tape without its end in view, the body is on it beyond the end, and
+        // the estimate says by how much as well as the blind walk's drift allows: by more
+        // than the node's capture, the line's end decides.
+        let beyond = if self.motion.stops_at_line_end() {
+            r.norm() > limit
+        } else {
+            s > BLIND_ARRIVAL_M
+        };
+        if !beyond || s <= 0.0 || lateral > limit {
             return None;
         }
         Some([

@@ -297,6 +297,8 @@ pub struct MotionManager {
     last_gait: GaitCommand,
     recoveries: u32,
     stop_target: Option<Vector2<f64>>,
+    /// The stop's target is where the line ends in view.
+    stop_at_end: bool,
     /// The seek's scan has been made.
     scanned: bool,
     /// The last command ended at its distance bound, its criterion not observed.
@@ -334,6 +336,7 @@ impl MotionManager {
             last_gait: GaitCommand::STOP,
             recoveries: 0,
             stop_target: None,
+            stop_at_end: false,
             scanned: false,
             ended_at_bound: false,
             forward_since_crossroad_m: 0.0,
@@ -385,6 +388,12 @@ impl MotionManager {
         }
     }
 
+    /// Whether the stop on the line (the running or last command) walks to where the line
+    /// ends in view: the robot then stands on the tape's end.
+    pub fn stops_at_line_end(&self) -> bool {
+        self.stop_at_end
+    }
+
     /// Distance walked forward since the line was last in view, m.
     pub fn forward_since_line_m(&self) -> f64 {
         self.forward_since_line_m
@@ -408,6 +417,7 @@ impl MotionManager {
         self.crossroad_armed = false;
         self.recoveries = 0;
         self.stop_target = None;
+        self.stop_at_end = false;
         self.scanned = false;
         self.ended_at_bound = false;
         self.forward_since_crossroad_m = 0.0;
@@ -419,7 +429,10 @@ impl MotionManager {
                 .last_line
                 .filter(|_| self.line.off_s < self.cfg.line_lost_s)
             {
-                Some(l) => self.stop_target = Some(stop_point(l, self.last_end)),
+                Some(l) => {
+                    self.stop_target = Some(stop_point(l, self.last_end));
+                    self.stop_at_end = self.last_end.is_some();
+                }
                 None => {
                     self.phase =
                         Phase::Finished(MotionStatus::Failed(MotionFailure::NoLineToStopOn))

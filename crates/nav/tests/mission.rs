@@ -1280,6 +1280,76 @@ fn a_body_facing_across_its_tape_does_not_follow_it() {
     );
 }
 
+/// A blind walk east onto a dead end whose tape goes on east, in line with the walk.
+const BLIND_IN_LINE: &str = r#"
+name = "blind, in line"
+tape_width_m = 0.019
+[[floor]]
+name = "hall"
+material = "white"
+polygon = [[-1.0, -1.0], [4.0, -1.0], [4.0, 1.0], [-1.0, 1.0]]
+[[nodes]]
+id = 0
+position = [0.0, 0.0]
+kind = "start"
+[[nodes]]
+id = 1
+position = [2.0, 0.0]
+kind = "dead_end"
+[[nodes]]
+id = 2
+position = [3.0, 0.0]
+kind = "dead_end"
+[[edges]]
+name = "walk"
+from = 0
+to = 1
+length_m = 2.0
+kind = "off_line"
+[[edges]]
+name = "t"
+from = 1
+to = 2
+length_m = 1.0
+kind = "line"
+"#;
+
+/// The blind walk first sees its dead end's tape 0.25 m past the end (it passed beside the
+/// end, out of the camera's narrow view), and stops on it with no end in view, the dead
+/// reckoning right. Within the blind arrival's tolerance (0.49 m after 2.25 m), but beyond the
+/// node's capture radius along the tape: the robot turns back along the tape for its end
+/// rather than claim the dead end where it stands.
+#[test]
+fn a_blind_walk_stopped_on_its_tape_past_the_end_goes_back_for_it() {
+    let course = Arc::new(Course::parse(BLIND_IN_LINE, "blind, in line").unwrap());
+    let mut m = Mission::new(course, 0, vec![Goal::Node(1)], MissionConfig::default()).unwrap();
+    let mut g = GaitCommand::STOP;
+    let mut x = 0.0f64;
+    let mut turned = 0.0f64;
+    for _ in 0..20_000 {
+        let (moved, rotated) = odometry(&g);
+        x += moved.x;
+        turned += rotated;
+        let line = (x >= 2.25).then(|| LinePoints {
+            near: Vector2::new(0.18, 0.0),
+            far: Vector2::new(0.48, 0.0),
+            tape: None,
+        });
+        let out = m.step(&perception(line, false, &g), DT);
+        g = out.gait;
+        assert!(
+            !matches!(out.status, MissionStatus::Finished),
+            "the dead end was claimed {:.2} m past it",
+            x - 2.0
+        );
+        if turned.abs() > 1.0 {
+            // Turning back along the tape.
+            return;
+        }
+    }
+    panic!("the robot did not turn back: at {x} m");
+}
+
 /// The straight line ahead of the body as [`on_line`] has it, turned in the view by `view`,
 /// with one tick's odometry.
 fn turned_view(view: Rotation2<f64>, moved: Vector2<f64>, turned_rad: f64) -> Perception {
