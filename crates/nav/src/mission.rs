@@ -1690,9 +1690,11 @@ pub const ALONG_DRIFT: f64 = 0.15;
 /// last fix along the tape, m: a drift of 5 % (the nominal robot's is 1–2 %; on randomized
 /// robots it reaches 8–14 %) then keeps the estimate within the judge's capture radius on a
 /// line, 0.20 m. The distance grows with the square root of the map's distance the scale has
-/// been measured over (its error shrinks so), to at most [`CLAIM_MAX_ALONG_CAP_M`]. Farther,
-/// the mission stops rather than claim the goal.
+/// been measured over (its error shrinks so), in units of [`CLAIM_GROWTH_M`], to at most
+/// [`CLAIM_MAX_ALONG_CAP_M`]. Farther, the mission stops rather than claim the goal.
 pub const CLAIM_MAX_ALONG_M: f64 = 4.0;
+/// The measured distance that grows the claim's distance by a factor of √2, m.
+pub const CLAIM_GROWTH_M: f64 = 2.0;
 /// The cap of that distance, m.
 pub const CLAIM_MAX_ALONG_CAP_M: f64 = 8.0;
 
@@ -1758,8 +1760,11 @@ pub struct OdometryScale {
     last_walked_m: f64,
 }
 
-/// The prior's weight, m of walking at scale 1.
-pub const ODOMETRY_PRIOR_M: f64 = 2.0;
+/// The prior's weight, m of walking at scale 1 (a quarter of a typical measurement: the first
+/// one, often 2–3 m to a bend with the scale 8–10 % off on a randomized robot, then counts
+/// nearly whole; at 2 m it was discounted by 40 %, and goals 1.2 m past that bend were claimed
+/// 0.23–0.25 m past them).
+pub const ODOMETRY_PRIOR_M: f64 = 0.5;
 /// The scale's bounds: outside them the measurement is wrong, not the odometry.
 pub const ODOMETRY_SCALE_RANGE: [f64; 2] = [0.8, 1.25];
 /// Edges shorter than this are no measurement, m (the sighting's spread is a few centimetres).
@@ -2733,7 +2738,7 @@ impl Mission {
     fn claim_max_along_m(&self) -> Option<f64> {
         let measured = self.odometry.measured_m().max(0.0);
         self.cfg.claim_max_along_m.map(|m| {
-            (m * (1.0 + measured / ODOMETRY_PRIOR_M).sqrt()).min(CLAIM_MAX_ALONG_CAP_M.max(m))
+            (m * (1.0 + measured / CLAIM_GROWTH_M).sqrt()).min(CLAIM_MAX_ALONG_CAP_M.max(m))
         })
     }
 
