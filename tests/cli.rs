@@ -1150,12 +1150,11 @@ fn soak_an_hour_of_walking_round_the_loop() {
     assert_eq!(s["mission_end"], "time_limit", "{s}");
     assert!(f("sim_time_s") >= 3599.9, "{s}");
     // Judged by the ground truth: the loop's two goals sit on lines with no crossroad to fix
-    // them, and the estimate along the tape is fixed at each corner by bend matching. 45 of 51
-    // claims were true when this was set; frames that differ from those by at most 2 levels
-    // (the renderer's noise rounded before it is added) make it 34 of 51, the others 0.2–0.32 m
-    // off: on this loop of crowded corners the figure is that sensitive.
+    // them, and the estimate along the tape is fixed at each corner by bend matching. 48 of 50
+    // claims are true (the other two 0.23 m and 0.63 m off); before the bend's lag was allowed
+    // for and the odometry learnt from its first measurement, 34 of 51.
     assert!(f("goals_claimed") >= 45.0, "{s}");
-    assert!(f("goals_reached") >= 30.0, "{s}");
+    assert!(f("goals_reached") >= 44.0, "{s}");
     assert_eq!(s["deadline_misses"], 0);
     // Still following the tape at the end: within the hour's own swing of the body about it
     // (the tracker weaves; 0.10 m at most over the hour here), not lost beside it.
