@@ -922,10 +922,11 @@ impl Localization {
                             // it is not on this tape (another branch, or a line that goes on
                             // straight where the map bends).
                             let (p, h) = heading_at(s);
-                            self.position = p;
-                            self.heading = wrap_angle(h - turn + bend_turn * turn.signum());
-                            self.track = None;
-                            self.off_tape = Some(t.edge);
+                            self.leave_tape(
+                                t.edge,
+                                p,
+                                wrap_angle(h - turn + bend_turn * turn.signum()),
+                            );
                             self.bend_missed = true;
                             return;
                         }
@@ -953,10 +954,7 @@ impl Localization {
                     // The body faces across the tape or against it (it circles at a
                     // crossroad, or took a branch there): it does not follow this tape.
                     let (p, _) = heading_at(s);
-                    self.position = p;
-                    self.heading = wrap_angle(h + turned_offset);
-                    self.track = None;
-                    self.off_tape = Some(t.edge);
+                    self.leave_tape(t.edge, p, wrap_angle(h + turned_offset));
                     return;
                 }
                 let seen = view_offset(s);
@@ -1074,9 +1072,7 @@ impl Localization {
         self.position = p;
         if track.discrepancy.abs() > self.tape_tolerance_rad {
             // Not this tape: go on from the gait's heading.
-            self.heading = wrap_angle(h + track.offset + track.discrepancy);
-            self.track = None;
-            self.off_tape = Some(t.edge);
+            self.leave_tape(t.edge, p, wrap_angle(h + track.offset + track.discrepancy));
             return;
         }
         // The body's heading where its offset stands (see `TapeTrack::viewed`); else the
@@ -1087,6 +1083,16 @@ impl Localization {
             h
         };
         self.track = Some(track);
+    }
+
+    /// The body is not on the tape of edge `edge`: the estimate goes on by dead reckoning from
+    /// `position` and `heading` (world frame), and that tape is not tracked again until the
+    /// next fix.
+    fn leave_tape(&mut self, edge: usize, position: Vector2<f64>, heading: f64) {
+        self.position = position;
+        self.heading = heading;
+        self.track = None;
+        self.off_tape = Some(edge);
     }
 
     /// The crossroad at node index `node` seen at `j` (body frame, m), the view turned by
