@@ -10,8 +10,8 @@ use hexapod_nav::transfer::{CROSSROAD_APPROACH_M, GOAL_CROSSROAD_EXIT_M, LINE_EN
 use hexapod_kinematics::GaitCommand;
 use hexapod_kinematics::nalgebra::{Rotation2, Vector2};
 use hexapod_nav::mission::{
-    GoalCommand, GoalEvents, GoalManager, MissionFailure, PathCommand, PathEvents, PathManager,
-    TransferCommand, TransferEvents, TransferManager,
+    GoalCommand, GoalEvents, GoalManager, MissionFailure, MissionOutput, PathCommand, PathEvents,
+    PathManager, TransferCommand, TransferEvents, TransferManager,
 };
 use hexapod_nav::motion::{LinePoints, MotionAction, MotionFailure};
 use hexapod_nav::{
@@ -1096,13 +1096,19 @@ waypoints = [[2.0, 0.0]]
 corner_radius_m = 0.5
 "#;
 
-/// The one-bend tape walked with the body turning through its corner (the gait's rotation
-/// `rotation_scale` of the body's) and the gait's distance 12 % short of the body's: per tick
-/// from 4.0 m to 4.5 m along (the corner's window has closed by then: it widens with the
-/// distance since the last fix), the body's distance along the tape and the estimate's error.
-fn along_tape_errors(cfg: MissionConfig, rotation_scale: f64) -> Vec<(f64, f64)> {
-    let course = Arc::new(Course::parse(ONE_BEND, "one bend").unwrap());
-    let mut m = Mission::new(course.clone(), 0, vec![Goal::Node(1)], cfg).unwrap();
+/// Walk the first edge's tape of `course` with the body turning through its corners (the
+/// gait's rotation `rotation_scale` of the body's) and the gait's distance 12 % short of the
+/// body's, the line straight ahead in view; per tick, `each` gets the body's distance along
+/// the tape, the mission and its output, and ends the walk by returning `false`. Panics if
+/// the walk does not end within 20 000 ticks.
+fn walk_first_tape(
+    course: Arc<Course>,
+    goal: Goal,
+    cfg: MissionConfig,
+    rotation_scale: f64,
+    mut each: impl FnMut(f64, &Mission, &MissionOutput) -> bool,
+) {
+    let mut m = Mission::new(course.clone(), 0, vec![goal], cfg).unwrap();
     let a = course.edges[0].tape.clone().unwrap();
     let heading = |s: f64| {
         let d = a.direction_at(s.min(a.length()));
@@ -1110,7 +1116,6 @@ fn along_tape_errors(cfg: MissionConfig, rotation_scale: f64) -> Vec<(f64, f64)>
     };
     let mut g = GaitCommand::STOP;
     let mut s = 0.0f64;
-    let mut out = Vec::new();
     for _ in 0..20_000 {
         let (moved, rotated) = odometry(&g);
         let turn = hexapod_nav::course::wrap_angle(heading(s + moved.x) - heading(s));
@@ -1124,16 +1129,30 @@ fn along_tape_errors(cfg: MissionConfig, rotation_scale: f64) -> Vec<(f64, f64)>
             floor_rgb: None,
             exits: Default::default(),
         };
-        g = m.step(&p, DT).gait;
+        let out = m.step(&p, DT);
+        g = out.gait;
+        if !each(s, &m, &out) {
+            return;
+        }
+    }
+    panic!("the walk did not end: {s} m along");
+}
+
+/// The one-bend tape walked as [`walk_first_tape`] does: per tick from 4.0 m to 4.5 m along
+/// (the corner's window has closed by then: it widens with the distance since the last fix),
+/// the body's distance along the tape and the estimate's error.
+fn along_tape_errors(cfg: MissionConfig, rotation_scale: f64) -> Vec<(f64, f64)> {
+    let course = Arc::new(Course::parse(ONE_BEND, "one bend").unwrap());
+    let a = course.edges[0].tape.clone().unwrap();
+    let mut out = Vec::new();
+    walk_first_tape(course, Goal::Node(1), cfg, rotation_scale, |s, m, _| {
         if s > 4.0 {
             let (est, _) = a.project(&m.localization().position());
             out.push((s, (est - s).abs()));
         }
-        if s >= 4.5 {
-            return out;
-        }
-    }
-    panic!("the walk did not reach 4.5 m");
+        s < 4.5
+    });
+    out
 }
 
 /// The leg odometry 12 % short: after the corner, bend matching takes the estimate back to the
@@ -1207,40 +1226,20 @@ fn a_bend_just_before_a_goal_fixes_the_estimate_before_the_goal_is_claimed() {
         claim_max_along_m: None,
         ..MissionConfig::default()
     };
-    let mut m = Mission::new(course.clone(), 0, vec![Goal::Node(1)], cfg).unwrap();
-    let a = course.edges[0].tape.clone().unwrap();
-    let heading = |s: f64| {
-        let d = a.direction_at(s.min(a.length()));
-        d.y.atan2(d.x)
-    };
-    let mut g = GaitCommand::STOP;
-    let mut s = 0.0f64;
-    for _ in 0..20_000 {
-        let (moved, rotated) = odometry(&g);
-        let turn = hexapod_nav::course::wrap_angle(heading(s + moved.x) - heading(s));
-        s += moved.x;
-        let p = Perception {
-            line: on_line(),
-            crossroad: false,
-            moved: moved * 0.88,
-            turned_rad: rotated + turn,
-            line_end: None,
-            floor_rgb: None,
-            exits: Default::default(),
-        };
-        let out = m.step(&p, DT);
-        g = out.gait;
-        match out.status {
+    let len = course.edges[0].tape.as_ref().unwrap().length();
+    let mut claimed = None;
+    walk_first_tape(course, Goal::Node(1), cfg, 1.0, |s, _, out| {
+        match &out.status {
             MissionStatus::Finished => {
-                let past = s - a.length();
-                assert!(past.abs() < 0.15, "claimed {past} m past the goal");
-                return;
+                claimed = Some(s - len);
+                false
             }
             MissionStatus::Stopped(why) => panic!("stopped: {why:?}"),
-            _ => {}
+            _ => true,
         }
-    }
-    panic!("the goal was never claimed");
+    });
+    let past = claimed.unwrap();
+    assert!(past.abs() < 0.15, "claimed {past} m past the goal");
 }
 
 /// A body that turns on the spot until it faces across its tape (as it does circling at a
