@@ -794,13 +794,15 @@ impl Localization {
     /// tracks a curved line, out of the heading estimate; the distance keeps the dead
     /// reckoning's error. `turned_rad` is the gait's rotation this tick: when it disagrees
     /// with the tape's turning by more than the tolerance, the body is on another line and
-    /// the track is dropped.
+    /// the track is dropped. `crossroad` is the view's crossroad flag: the line's far point
+    /// may then be on any of its branches.
     fn follow_tape(
         &mut self,
         t: Traversal,
         forward_m: f64,
         turned_rad: f64,
         line: Option<LinePoints>,
+        crossroad: bool,
     ) {
         if self.off_tape == Some(t.edge) || self.at_junction {
             return;
@@ -818,10 +820,15 @@ impl Localization {
         // way along is the same tape).
         let (junction_behind, junction_ahead) =
             (course.is_crossroad(t.from), course.is_crossroad(t.to));
-        // Near a crossroad the line in view may be any of its tapes.
+        // Near a crossroad the line in view may be any of its tapes: within the clearance
+        // of it, as far as the estimate may be behind along the tape (measured on a
+        // randomized robot: 0.11 m behind after 1.35 m, the far point on a branch ahead
+        // turned the heading estimate by 37°), or where the view shows a crossroad.
+        let margin = VIEW_OFFSET_JUNCTION_CLEAR_M + ALONG_DRIFT * self.since_fix_m;
         let clear = |s: f64, l: &LinePoints| {
-            !(junction_behind && s < VIEW_OFFSET_JUNCTION_CLEAR_M
-                || junction_ahead && s + l.far.norm() > len - VIEW_OFFSET_JUNCTION_CLEAR_M)
+            !(crossroad
+                || junction_behind && s < VIEW_OFFSET_JUNCTION_CLEAR_M
+                || junction_ahead && s + l.far.norm() > len - margin)
         };
         let view_offset = |s: f64| {
             line.filter(|l| (l.far - l.near).norm() >= VIEW_OFFSET_MIN_CHORD_M && clear(s, l))
@@ -1524,10 +1531,10 @@ pub const DETOUR_MIN_M: f64 = 0.9;
 /// the heading estimate), near `predicted`, where the dead reckoning puts it. Each exit is
 /// matched to the branch whose direction from the predicted junction is nearest its own
 /// (within [`JUNCTION_MAX_ANGLE_RAD`]). Two exits on opposite branches (a tape running through
-/// the crossroad) give a line through the junction, and its angle against the map's gives the
-/// view's rotation (the heading estimate's error, and the floor projection's where the camera
-/// sits off its calibration); an exit without an opposite gives the line along its branch,
-/// rotated by as much. The junction is the point nearest every line (least squares); `None`
+/// the crossroad, straight or kinked at the node) give a chord, and its angle against the
+/// map's chord between the same distances along the two branches gives the view's rotation
+/// (the heading estimate's error, and the floor projection's where the camera sits off its
+/// calibration); each exit gives the line along its branch, rotated by as much. The junction is the point nearest every line (least squares); `None`
 /// with fewer than [`JUNCTION_MIN_EXITS`] exits matched, fewer than two lines across each
 /// other, two tapes through it turned differently (by more than [`JUNCTION_MAX_SPREAD_RAD`]),
 /// an exit farther than [`JUNCTION_MAX_RESIDUAL_M`] off its line, or one in view on no
@@ -1606,7 +1613,7 @@ fn junction_from(
     if matched.iter().flatten().count() < JUNCTION_MIN_EXITS {
         return None;
     }
-    // Lines through the junction: (a point, a direction, whether it came from a pair).
+    // Lines through the junction: (a point, a direction).
     let mut lines = [(Vector2::zeros(), Vector2::zeros()); 8];
     let mut n = 0;
     let (mut rotation, mut pairs) = (0.0, 0);
@@ -1619,9 +1626,12 @@ fn junction_from(
             if paired[i] || paired[k] || branches[i].dot(&branches[k]) > -0.94 {
                 continue;
             }
-            let u = (b - a).normalize();
-            // The map's direction of the line from exit i to exit k is branch k's.
-            let r = wrap_angle(angle_of(&u) - angle_of(&branches[k]));
+            // The map's chord from exit i to exit k, at their distances from the junction as
+            // estimated: the two tapes need not run on in one line (a jittered grid kinks
+            // them at the node by several degrees, and 8° put an exit 0.04 m off one line).
+            let (da, db) = ((a - predicted).norm(), (b - predicted).norm());
+            let chord = branches[k] * db - branches[i] * da;
+            let r = wrap_angle(angle_of(&(b - a)) - angle_of(&chord));
             if pairs > 0 && (r - rotation / pairs as f64).abs() > JUNCTION_MAX_SPREAD_RAD {
                 // Two tapes through the crossroad that the view turns differently.
                 return None;
@@ -1630,8 +1640,6 @@ fn junction_from(
             pairs += 1;
             paired[i] = true;
             paired[k] = true;
-            lines[n] = (a, u);
-            n += 1;
         }
     }
     let turn = Rotation2::new(if pairs > 0 {
@@ -1639,9 +1647,9 @@ fn junction_from(
     } else {
         0.0
     });
+    // Each exit gives the line along its branch, turned by the view's rotation.
     for k in 0..branches.len().min(8) {
         if let Some(e) = matched[k]
-            && !paired[k]
             && n < lines.len()
         {
             lines[n] = (e, turn * branches[k]);
@@ -2223,7 +2231,7 @@ impl Mission {
                 self.localization.bend_shift = None;
                 self.localization.bend_missed = false;
                 self.localization
-                    .follow_tape(t, p.moved.x, p.turned_rad, p.line);
+                    .follow_tape(t, p.moved.x, p.turned_rad, p.line, p.crossroad);
                 if self.localization.bend_missed && self.unconfirmed.is_none() {
                     self.unconfirmed = Some(format!(
                         "the body did not turn through a bend of edge `{}`",

@@ -1398,6 +1398,35 @@ fn turning_away(offset: impl Fn(f64) -> f64, line_turns: bool) -> (f64, Option<S
     (worst, m.unconfirmed().map(str::to_string))
 }
 
+/// While the view shows a crossroad, the line's far point may lie on any of its branches: a
+/// far point on a branch 37° to the left, for 0.3 m of walking straight along the tape, does
+/// not turn the heading estimate. (Taken for the tape's direction, it turned the estimate by
+/// 37° just before a randomized robot's crossroad sighting, which then put the body 0.24 m
+/// off.)
+#[test]
+fn a_far_point_on_a_crossroads_branch_does_not_turn_the_heading() {
+    let course = Arc::new(Course::parse(ONE_BEND, "one bend").unwrap());
+    let mut m = Mission::new(course, 0, vec![Goal::Node(1)], MissionConfig::default()).unwrap();
+    let (mut s, mut worst) = (0.0f64, 0.0f64);
+    while s < 1.0 {
+        let moved = Vector2::new(0.002, 0.0);
+        s += moved.x;
+        let branch = (0.4..0.7).contains(&s);
+        let mut p = turned_view(Rotation2::identity(), moved, 0.0);
+        if branch {
+            p.crossroad = true;
+            p.line = Some(LinePoints {
+                near: Vector2::new(0.18, 0.0),
+                far: Vector2::new(0.18, 0.0) + Rotation2::new(0.65) * Vector2::new(0.3, 0.0),
+                tape: None,
+            });
+        }
+        m.step(&p, DT);
+        worst = worst.max(m.localization().heading().abs());
+    }
+    assert!(worst < 0.05, "heading off by {worst} rad");
+}
+
 /// A body that weaves on the tape by half a radian and more either way, as it does after a
 /// turn onto a line, is still on it: the line in view turns against the body, and the
 /// heading follows the body's. (Taking the body's heading for the tape's, the weave alone
@@ -1827,6 +1856,41 @@ mod junction {
             // Every shape has a tape through the junction: the view's rotation is measured.
             let turn = junction_and_turn_of(&exits, &branches, predicted).and_then(|(_, t)| t);
             prop_assert!(turn.is_some_and(|t| (t - rotation).abs() < 1e-9), "turn {turn:?}");
+        }
+    }
+
+    proptest! {
+        /// The tape through the crossroad kinked at the node (a jittered grid's nodes are
+        /// off their neighbours' line by several degrees): the junction and the view's
+        /// rotation are still found. Taking the two exits for one straight line put the
+        /// junction centimetres off, and the third exit off its branch's line refuted it.
+        #[test]
+        fn a_tape_kinked_at_the_crossroad_still_fixes_the_junction(
+            x in 0.25f64..0.45, y in -0.1f64..0.1, rotation in -0.2f64..0.2,
+            kink in prop_oneof![-0.25f64..-0.1, 0.1f64..0.25], shape in 0usize..3,
+            reach in proptest::collection::vec(0.15f64..0.3, 4),
+            dx in -0.04f64..0.04, dy in -0.04f64..0.04,
+        ) {
+            let j = Vector2::new(x, y);
+            let quarter = std::f64::consts::FRAC_PI_2;
+            // The first branch of each shape is kinked off the line of its opposite.
+            let angles: Vec<f64> = match shape {
+                0 => vec![kink, quarter, 2.0 * quarter, 3.0 * quarter],
+                1 => vec![quarter + kink, 2.0 * quarter, 3.0 * quarter],
+                _ => vec![kink, quarter, 2.0 * quarter],
+            };
+            let branches: Vec<Vector2<f64>> = angles.iter().map(|a| unit(*a)).collect();
+            let exits: Vec<Vector2<f64>> = angles
+                .iter()
+                .zip(&reach)
+                .map(|(a, r)| j + unit(a + rotation) * *r)
+                .collect();
+            let predicted = j + Vector2::new(dx, dy);
+            let found = junction_and_turn_of(&exits, &branches, predicted);
+            prop_assert!(found.is_some(), "no junction from {exits:?}");
+            let (found, turn) = found.unwrap();
+            prop_assert!((found - j).norm() < 0.005, "{} m off", (found - j).norm());
+            prop_assert!(turn.is_some_and(|t| (t - rotation).abs() < 0.01), "turn {turn:?}");
         }
     }
 
