@@ -1529,20 +1529,20 @@ pub const DETOUR_MIN_M: f64 = 0.9;
 /// Where a crossroad's tapes cross: from `exits`, where they leave the camera's view, and
 /// `branches`, the unit directions in which the map's tapes leave the node (all body frame, by
 /// the heading estimate), near `predicted`, where the dead reckoning puts it. Each exit is
-/// matched to the branch whose direction from the predicted junction is nearest its own
-/// (within [`JUNCTION_MAX_ANGLE_RAD`]). Two exits on opposite branches (a tape running through
-/// the crossroad, straight or kinked at the node) give a chord, and its angle against the
-/// map's chord between the same distances along the two branches gives the view's rotation
-/// (the heading estimate's error, and the floor projection's where the camera sits off its
-/// calibration); each exit gives the line along its branch, rotated by as much. The junction is the point nearest every line (least squares); `None`
-/// with fewer than [`JUNCTION_MIN_EXITS`] exits matched, fewer than two lines across each
-/// other, two tapes through it turned differently (by more than [`JUNCTION_MAX_SPREAD_RAD`]),
-/// an exit farther than [`JUNCTION_MAX_RESIDUAL_M`] off its line, or one in view on no
-/// branch. The matching needs the prediction nearer the
-/// junction than the exits are by several times (a few centimetres against the view's
-/// 0.15–0.3 m); the caller bounds how far the junction may be from it. The tapes are taken for straight within the
-/// view's 0.3 m of the node (the course's curves have radii of 0.5 m and more, and start away
-/// from its crossroads).
+/// matched to the branch whose direction from the predicted junction is nearest its own (within
+/// [`JUNCTION_MAX_ANGLE_RAD`]). Two exits on opposite branches (a tape running through the
+/// crossroad, straight or kinked at the node) give a chord, and its angle against the map's
+/// chord between the same distances along the two branches gives the view's rotation (the
+/// heading estimate's error, and the floor projection's where the camera sits off its
+/// calibration); each exit gives the line along its branch, rotated by as much. The junction is
+/// the point nearest every line (least squares); `None` with fewer than [`JUNCTION_MIN_EXITS`]
+/// exits matched, fewer than two lines across each other, two tapes through it turned
+/// differently (by more than [`JUNCTION_MAX_SPREAD_RAD`]), an exit farther than
+/// [`JUNCTION_MAX_RESIDUAL_M`] off its line, or one in view on no branch. The matching needs
+/// the prediction nearer the junction than the exits are by several times (a few centimetres
+/// against the view's 0.15–0.3 m); the caller bounds how far the junction may be from it. The
+/// tapes are taken for straight within the view's 0.3 m of the node (the course's curves have
+/// radii of 0.5 m and more, and start away from its crossroads).
 pub fn junction_of(
     exits: &[Vector2<f64>],
     branches: &[Vector2<f64>],
@@ -1682,7 +1682,7 @@ fn junction_from(
         .iter()
         .all(|(p, d)| Vector2::new(-d.y, d.x).dot(&(p - j)).abs() <= JUNCTION_MAX_RESIDUAL_M)
         && exits.iter().take(ne).all(explained))
-    .then_some((j, n + pairs, (pairs > 0).then(|| rotation / pairs as f64)))
+    .then_some((j, n, (pairs > 0).then(|| rotation / pairs as f64)))
     .filter(|(j, _, _)| j.iter().all(|v| v.is_finite()))
 }
 
