@@ -1520,6 +1520,16 @@ fn campaign_failures_since_fixed_reach_every_goal() {
             "3,0,5",
             "7148440133740345995",
         ),
+        (
+            "a detour past a goal on a line to the crossroad beyond it for a fix: turning back on \
+             the crossroad, the body faced a neighbouring branch and the tracker took it, and a \
+             goal was claimed on the wrong tape; the robot now turns back on the tape, short of \
+             the crossroad, once it has seen it",
+            "6329315821011567153",
+            "12",
+            "1,10,2",
+            "5234393576841308841",
+        ),
     ];
     // Runs that must claim nothing the ground truth refutes, finished or not.
     let unclaimed = [
@@ -1540,6 +1550,15 @@ fn campaign_failures_since_fixed_reach_every_goal() {
             "5",
             "4,2,0",
             "8333070448247688847",
+        ),
+        (
+            "a detour to a crossroad whose approach followed the line onto a branch (the body \
+             yawed 90° while the estimate turned 40°), turned back on the node, and claimed a \
+             goal on a line 1.29 m off",
+            "2514095963039025896",
+            "2",
+            "3,4,3",
+            "4709093794103523814",
         ),
     ];
     for (i, (what, course_seed, start, goals, world)) in

@@ -1498,6 +1498,12 @@ pub struct Mission {
     /// [`DETOUR_MIN_M`]), and the goal it is for.
     detour: Option<(usize, Goal)>,
     detoured_for: Option<usize>,
+    /// Turned back on a detour's tape short of its crossroad (see [`Mission::turn_back_short`]):
+    /// the edge, its crossroad (node index) and how far short of it the body turned, m. The
+    /// follow back along the edge is that much shorter.
+    turned_short: Option<(usize, usize, f64)>,
+    /// Standing short of a detour's crossroad just seen, for the junction's fix.
+    detour_look: bool,
     /// Walking onto a crossroad seen ahead: where its tapes cross, body frame, m (from the last
     /// frame that showed it, carried by the dead reckoning since).
     onto: Option<Vector2<f64>>,
@@ -1526,6 +1532,9 @@ pub const ONTO_MIN_STRIDE: f64 = 0.5;
 /// goal is claimed on the estimate from the nearer fix. (Measured on generated courses and
 /// randomized robots: claims 0.20–0.31 m off came after 1.2–3 m of dead reckoning.)
 pub const DETOUR_MIN_M: f64 = 0.9;
+/// Standing short of a detour's crossroad just seen, the longest wait for the junction's fix
+/// from the view, s (else the sighting's fix).
+pub const DETOUR_LOOK_S: f64 = 1.0;
 /// Where a crossroad's tapes cross: from `exits`, where they leave the camera's view, and
 /// `branches`, the unit directions in which the map's tapes leave the node (all body frame, by
 /// the heading estimate), near `predicted`, where the dead reckoning puts it. Each exit is
@@ -1904,6 +1913,8 @@ impl Mission {
             since_along_fix_m: 0.0,
             detour: None,
             detoured_for: None,
+            turned_short: None,
+            detour_look: false,
             onto: None,
         })
     }
@@ -1982,6 +1993,35 @@ impl Mission {
         // Worth it where the way back is shorter, and short enough to claim the goal after.
         let claimable = self.claim_max_along_m().is_none_or(|m| len <= m);
         (observable && two_way && claimable && len < self.since_along_fix_m).then_some(other)
+    }
+
+    /// Whether the robot walking traversal `t` onto a crossroad turns back short of it: the
+    /// crossroad is a detour's, seen ahead on its tape, and the junction's fix is what the
+    /// detour walks for. (Turning on the node, whose branches all look alike after the turn,
+    /// the slip of a turn on the spot can leave the body facing a neighbouring branch: on
+    /// randomized robots the tracker took it, and the goal was claimed 1.3–1.5 m off.) Only
+    /// where the edge's queues are the default ones (a course's own commands are kept).
+    fn detour_turns_short(&self, t: Traversal) -> bool {
+        self.detour.as_ref().is_some_and(|(n, _)| *n == t.to)
+            && self.localization.node() == t.to
+            && self.course.edges.get(t.edge).is_some_and(|e| {
+                e.tape.is_some() && e.commands.is_empty() && e.reverse_commands.is_empty()
+            })
+    }
+
+    /// Turn back on the tape `short_m` short of the detour's crossroad (see
+    /// [`Mission::detour_turns_short`]): the edge is done, at the crossroad as the
+    /// localization has it since its sighting, and the walk back along the same tape is
+    /// shortened by as much.
+    fn turn_back_short(&mut self, short_m: f64) -> bool {
+        let Some(t) = self.traversal else {
+            return false;
+        };
+        self.localization.at_junction = false;
+        self.detour_look = false;
+        self.turned_short = Some((t.edge, t.to, short_m));
+        self.transfer.arrived();
+        true
     }
 
     /// Why the place the mission believes it is at is not confirmed by an observation, if it
@@ -2294,11 +2334,13 @@ impl Mission {
             *j = Rotation2::new(-p.turned_rad) * (*j - p.moved);
         }
         let onto_walk = self.onto.is_some() && self.motion.command().action == MotionAction::Stop;
+        let mut short_of = None;
         match self.traversal {
             Some(t)
                 if self.course.is_crossroad(t.to)
                     && !self.motion.is_done()
                     && (onto_walk
+                        || self.detour_look
                         || matches!(
                             self.motion.command().until,
                             Some(StopCriterion::DistanceM(CROSSROAD_APPROACH_M))
@@ -2311,12 +2353,17 @@ impl Mission {
                     // sideways steps: on a randomized robot it reported 28° left while the
                     // body turned 12° right), the position by where the node is seen.
                     self.localization.junction_fix(t.to, j, turn);
-                    self.onto = Some(j);
-                    if !onto_walk {
-                        self.motion.start(MotionCommand::new(
-                            MotionAction::Stop,
-                            Some(StopCriterion::TimeS(ONTO_MAX_S)),
-                        ));
+                    if self.detour_look {
+                        // A detour's crossroad: turned back here, short of it.
+                        short_of = Some(j.x.max(0.0));
+                    } else {
+                        self.onto = Some(j);
+                        if !onto_walk {
+                            self.motion.start(MotionCommand::new(
+                                MotionAction::Stop,
+                                Some(StopCriterion::TimeS(ONTO_MAX_S)),
+                            ));
+                        }
                     }
                 }
             }
@@ -2401,6 +2448,32 @@ impl Mission {
         {
             self.odometry.measure(tape.length() - self.cfg.look_ahead_m);
         }
+        if self.detour_look && out.status == MotionStatus::Done {
+            // No fix from the view: the sighting's.
+            short_of = short_of.or(Some(self.cfg.look_ahead_m));
+        }
+        let turned_back = short_of.is_some_and(|m| self.turn_back_short(m));
+        if turned_back {
+            out.status = MotionStatus::Idle;
+        } else if let (Some(s), Some(t)) = (sighting, expected)
+            && s.expected
+            && self.detour_turns_short(t)
+        {
+            // Stand and look at it (walking on, the tracker may take one of its branches).
+            self.detour_look = true;
+            self.motion.start(MotionCommand::new(
+                MotionAction::Stop,
+                Some(StopCriterion::TimeS(DETOUR_LOOK_S)),
+            ));
+            out = self.motion.step(
+                &Perception {
+                    moved: Vector2::zeros(),
+                    turned_rad: 0.0,
+                    ..*p
+                },
+                0.0,
+            );
+        }
         let mut relocalized = false;
         if let Some(s) = sighting
             && !s.expected
@@ -2424,7 +2497,7 @@ impl Mission {
             );
         }
 
-        let mut edge_done = false;
+        let mut edge_done = turned_back;
         for _ in 0..self.cfg.max_cascade {
             if self.approaching {
                 match out.status {
@@ -2597,6 +2670,17 @@ impl Mission {
                             Some((m - ALONG_DRIFT * self.since_along_fix_m).max(0.0));
                     }
                     self.motion.start(command);
+                    if let (Some((edge, node, short)), Some(t)) = (self.turned_short, traversal) {
+                        if t.edge != edge || t.from != node {
+                            self.turned_short = None;
+                        } else if command.action == MotionAction::FollowLine
+                            && matches!(command.until, Some(StopCriterion::DistanceM(_)))
+                        {
+                            // The walk back starts that much along the edge.
+                            self.motion.shift_forward(short);
+                            self.turned_short = None;
+                        }
+                    }
                     // The new command acts this tick (no time passes).
                     out = self.motion.step(
                         &Perception {
