@@ -1530,6 +1530,15 @@ fn campaign_failures_since_fixed_reach_every_goal() {
             "1,10,2",
             "5234393576841308841",
         ),
+        (
+            "a dead end claimed 0.18 m short, where the body turned off the tape in the line's \
+             last centimetres and walked on straight beside its end; the walk onto a dead end \
+             now goes to where the line's end was last seen",
+            "6829008375835845462",
+            "6",
+            "4,1,3",
+            "6416311496779115284",
+        ),
     ];
     // Runs that must claim nothing the ground truth refutes, finished or not.
     let unclaimed = [
@@ -1559,6 +1568,17 @@ fn campaign_failures_since_fixed_reach_every_goal() {
             "2",
             "3,4,3",
             "4709093794103523814",
+        ),
+        (
+            "the tracker cut onto a crossroad's side branch 0.4 m short of it; the estimate, \
+             held at the tape's end, stayed on the node while the body walked 0.9 m on, the \
+             next crossroad was taken for this one, and goals were claimed 1.18 m and 1.76 m \
+             off; the estimate now goes on past the tape's end by dead reckoning, and the \
+             crossroad not seen there leaves the place unconfirmed",
+            "2388860171386934166",
+            "9",
+            "1,8,3",
+            "4372163126839166196",
         ),
     ];
     for (i, (what, course_seed, start, goals, world)) in

@@ -476,6 +476,11 @@ pub struct Localization {
     bend_shift: Option<BendFix>,
     /// The body did not turn through a bend of the tape it was believed on (this tick).
     bend_missed: bool,
+    /// The track ended because the estimate passed the tape's end with no node seen there.
+    passed_end: bool,
+    /// How far the body walked since the estimate passed the tape's end (m), until the next
+    /// fix or track.
+    past_end_m: Option<f64>,
     /// Each edge's floor boundaries along its tape (see [`floor_boundaries`]).
     boundaries: Vec<Vec<FloorBoundary>>,
 }
@@ -689,6 +694,8 @@ impl Localization {
                 .collect(),
             bend_shift: None,
             bend_missed: false,
+            passed_end: false,
+            past_end_m: None,
             boundaries: course
                 .edges
                 .iter()
@@ -785,6 +792,9 @@ impl Localization {
         self.position += Vector2::new(c * p.moved.x - s * p.moved.y, s * p.moved.x + c * p.moved.y);
         self.heading = wrap_angle(self.heading + p.turned_rad);
         self.since_fix_m += p.moved.norm();
+        if let Some(m) = &mut self.past_end_m {
+            *m += p.moved.norm();
+        }
     }
 
     /// Following the line of traversal `t` (with a tape): the dead-reckoned position moves
@@ -875,7 +885,19 @@ impl Localization {
                 if k.s + forward_m > len {
                     // Past the tape's end (onto the node and beyond it, on the next edge's
                     // line): the tape no longer says where the body is or which way it faces.
-                    self.track = None;
+                    // The dead reckoning goes on from the tape's end, with the heading as the
+                    // body turned it: held at the node, the estimate would stay there while
+                    // the body walked on, and a crossroad seen next be taken for this one.
+                    let (end, _) = heading_at(len);
+                    let over = k.s + forward_m - len;
+                    let heading = self.heading;
+                    self.passed_end = true;
+                    self.past_end_m = Some(over);
+                    self.leave_tape(
+                        t.edge,
+                        end + Vector2::new(heading.cos(), heading.sin()) * over,
+                        heading,
+                    );
                     return;
                 }
                 let mut s = (k.s + forward_m).max(0.0);
@@ -1074,6 +1096,7 @@ impl Localization {
         if fix.is_some() {
             self.since_fix_m = 0.0;
         }
+        self.past_end_m = None;
         self.bend_shift = fix;
         let (p, h) = heading_at(track.s);
         self.position = p;
@@ -1118,6 +1141,7 @@ impl Localization {
     /// Snap to a node (position = node position).
     fn arrive(&mut self, node: usize, heading: Option<f64>) {
         self.node = node;
+        self.past_end_m = None;
         self.since_fix_m = 0.0;
         self.track = None;
         self.off_tape = None;
@@ -1194,6 +1218,7 @@ impl Localization {
         self.track = None;
         self.off_tape = None;
         self.at_junction = true;
+        self.past_end_m = None;
         // The crossroad is seen ahead: the body is the look-ahead short of it.
         self.position = self.course.nodes[node].position
             - Vector2::new(self.heading.cos(), self.heading.sin()) * self.look_ahead_m;
@@ -1507,6 +1532,12 @@ pub struct Mission {
     /// Walking onto a crossroad seen ahead: where its tapes cross, body frame, m (from the last
     /// frame that showed it, carried by the dead reckoning since).
     onto: Option<Vector2<f64>>,
+    /// The walk onto a dead end goes to where its line's end was last seen (see
+    /// [`LINE_END_WALK_MAX_M`]): `onto` is that point.
+    onto_end: bool,
+    /// Where the line's end was last seen while following the line to it, body frame, m
+    /// (carried by the dead reckoning since).
+    end_seen: Option<Vector2<f64>>,
 }
 
 /// Onto a crossroad, the body walks straight at the junction — in whatever direction it lies,
@@ -1520,6 +1551,13 @@ pub const ONTO_MAX_S: f64 = 20.0;
 /// stopped on it 0.38 m beyond the dead end).
 pub const BLIND_ARRIVAL_M: f64 = 0.15;
 pub const BLIND_ARRIVAL_DRIFT: f64 = 0.15;
+
+/// A dead end's line end last seen no farther than this from the body, m, is where the walk
+/// onto the dead end goes (the view's depth is 0.48 m; the end is lost at its near edge, 0.18 m
+/// ahead, or earlier where the body turned): straight at it, as onto a crossroad. (Over runs on
+/// randomized robots, dead ends were claimed 0.17–0.23 m short, where the tracker turned the
+/// body 20–40° off the tape in the line's last centimetres.)
+pub const LINE_END_WALK_MAX_M: f64 = 0.4;
 
 /// Walking onto a crossroad: the shortest stride, a fraction of the stable one.
 pub const ONTO_MIN_STRIDE: f64 = 0.5;
@@ -1916,6 +1954,8 @@ impl Mission {
             turned_short: None,
             detour_look: false,
             onto: None,
+            onto_end: false,
+            end_seen: None,
         })
     }
 
@@ -2270,6 +2310,7 @@ impl Mission {
                 let was_off = self.localization.off_tape;
                 self.localization.bend_shift = None;
                 self.localization.bend_missed = false;
+                self.localization.passed_end = false;
                 self.localization
                     .follow_tape(t, p.moved.x, p.turned_rad, p.line, p.crossroad);
                 if self.localization.bend_missed && self.unconfirmed.is_none() {
@@ -2298,6 +2339,12 @@ impl Mission {
                 if was_off.is_none()
                     && self.localization.off_tape.is_some()
                     && self.unconfirmed.is_none()
+                    && self.localization.passed_end
+                {
+                    // Past the tape's end: see `Localization::past_end_m`.
+                } else if was_off.is_none()
+                    && self.localization.off_tape.is_some()
+                    && self.unconfirmed.is_none()
                 {
                     self.unconfirmed = Some(format!(
                         "the body did not turn as the tape of edge `{}` does",
@@ -2314,6 +2361,22 @@ impl Mission {
                 // A change of floor seen off the tape's track is no fix.
                 self.floor_seen = FloorTransition::default();
             }
+        }
+        if let Some(t) = self.traversal
+            && let Some(m) = self.localization.past_end_m
+            && self.unconfirmed.is_none()
+            && self.course.is_crossroad(t.to)
+            && self.localization.node() != t.to
+            && m > self.cfg.look_ahead_m + ALONG_DRIFT * self.localization.since_fix_m
+        {
+            // The estimate went on past the tape's end further than the camera looks ahead
+            // (and the drift), and no crossroad was seen where the map has one: the body may
+            // have left the tape short of it (the tracker cut onto a branch), and a crossroad
+            // seen next is not taken for this one on the route's word.
+            self.unconfirmed = Some(format!(
+                "the crossroad at node {} was not seen where the map has it",
+                self.course.nodes.get(t.to).map_or(0, |n| n.id)
+            ));
         }
         if let Some(why) = self.floor_contradiction(p.floor_rgb, dt) {
             return self.stop(MissionFailure::Lost(why));
@@ -2332,6 +2395,12 @@ impl Mission {
         // (following the line there would turn the body onto a branch).
         if let Some(j) = &mut self.onto {
             *j = Rotation2::new(-p.turned_rad) * (*j - p.moved);
+        }
+        if let Some(e) = &mut self.end_seen {
+            *e = Rotation2::new(-p.turned_rad) * (*e - p.moved);
+        }
+        if self.motion.command().until == Some(StopCriterion::LineLost) && p.line_end.is_some() {
+            self.end_seen = p.line_end;
         }
         let onto_walk = self.onto.is_some() && self.motion.command().action == MotionAction::Stop;
         let mut short_of = None;
@@ -2367,6 +2436,7 @@ impl Mission {
                     }
                 }
             }
+            _ if self.onto_end => {}
             _ => self.onto = None,
         }
         let mut out = if self.seeing_last_crossroad {
@@ -2386,6 +2456,7 @@ impl Mission {
         {
             if j.norm() <= ONTO_TOLERANCE_M {
                 self.onto = None;
+                self.onto_end = false;
                 out = MotionOutput {
                     gait: GaitCommand::STOP,
                     status: MotionStatus::Done,
@@ -2654,13 +2725,32 @@ impl Mission {
                     // the body walked on while the line's loss was confirmed (over 290 dead
                     // ends claimed on randomized robots, it stopped 0.041 m past them on
                     // average when the walk was measured from the confirmation).
-                    if command.action == MotionAction::WalkBlind
+                    let end_walk = command.action == MotionAction::WalkBlind
                         && command.until == Some(StopCriterion::DistanceM(LINE_END_APPROACH_M))
-                        && self.motion.command().until == Some(StopCriterion::LineLost)
-                    {
+                        && self.motion.command().until == Some(StopCriterion::LineLost);
+                    let end_seen = self.end_seen.take();
+                    if end_walk {
                         command.until = Some(StopCriterion::DistanceM(
                             (LINE_END_APPROACH_M - self.motion.forward_since_line_m()).max(0.0),
                         ));
+                    }
+                    if self.onto_end {
+                        self.onto = None;
+                        self.onto_end = false;
+                    }
+                    if end_walk
+                        && let Some(e) = end_seen
+                            .filter(|e| e.x > ONTO_TOLERANCE_M && e.norm() <= LINE_END_WALK_MAX_M)
+                    {
+                        // Onto the end as it was seen: the body may have turned off the tape
+                        // as its end came near (the end jumps in the view), and then the line
+                        // leaves the view early, or the walk straight ahead goes beside it.
+                        self.onto = Some(e);
+                        self.onto_end = true;
+                        command = MotionCommand::new(
+                            MotionAction::Stop,
+                            Some(StopCriterion::TimeS(ONTO_MAX_S)),
+                        );
                     }
                     if command.until == Some(StopCriterion::LineLost)
                         && taped
