@@ -1580,6 +1580,16 @@ fn campaign_failures_since_fixed_reach_every_goal() {
             "1,8,3",
             "4372163126839166196",
         ),
+        (
+            "a wrong branch at a crossroad, then crossroads seen 1–3 m from any near the \
+             estimate, each taken for the nearest on the map, and a goal on a line claimed \
+             5.09 m off; a crossroad where the map has none near the estimate now stops the \
+             mission, lost",
+            "4309871424145485599",
+            "7",
+            "4,5,9",
+            "196640741161369535",
+        ),
     ];
     for (i, (what, course_seed, start, goals, world)) in
         cases.into_iter().chain(unclaimed).enumerate()

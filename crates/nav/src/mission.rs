@@ -12,8 +12,10 @@
 //!   expected end of the edge when the dead-reckoned position (odometry since the last node,
 //!   plus the camera's look-ahead) is within [`MissionConfig::expected_radius_m`] of it, else
 //!   the crossroad node nearest the dead-reckoned position — a wrong node, which triggers a
-//!   re-plan. Crossroads count only while the robot follows a line (walking blind it may cross
-//!   other tapes).
+//!   re-plan — if it is within [`RELOCALIZE_RADIUS_M`] (plus [`RELOCALIZE_DRIFT`] of the
+//!   distance since the last fix) of it; farther, the robot is lost and the mission stops.
+//!   Crossroads count only while the robot follows a line (walking blind it may cross other
+//!   tapes).
 
 use std::sync::Arc;
 
@@ -428,7 +430,7 @@ impl TransferManager {
 // Localization
 
 /// A crossroad seen, and the node it was taken for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CrossroadSighting {
     /// Node index.
     pub node: usize,
@@ -437,6 +439,8 @@ pub struct CrossroadSighting {
     /// Whether the node is where the dead reckoning puts the crossroad, within
     /// [`RELOCALIZE_RADIUS_M`] plus [`RELOCALIZE_DRIFT`] of the distance since the last fix.
     pub plausible: bool,
+    /// How far the node is from where the dead reckoning put the crossroad, m.
+    pub seen_at_m: f64,
 }
 
 /// A crossroad that is not the expected one confirms the place only this near where the dead
@@ -1226,6 +1230,7 @@ impl Localization {
             node,
             expected: Some(node) == expected,
             plausible: seen_at <= RELOCALIZE_RADIUS_M + RELOCALIZE_DRIFT * since_fix,
+            seen_at_m: seen_at,
         })
     }
 }
@@ -2544,6 +2549,20 @@ impl Mission {
                 },
                 0.0,
             );
+        }
+        if let Some(s) = sighting
+            && !s.expected
+            && !s.plausible
+        {
+            // A crossroad where the map has none near the estimate: the place is not known,
+            // and taking the nearest crossroad for it has the robot claim goals where it is
+            // not (on randomized robots, 5.1 m off after a wrong branch). It stops, lost.
+            return self.stop(MissionFailure::Lost(format!(
+                "a crossroad seen where the map has none: the nearest, node {}, is {:.2} m from \
+                 where the estimate puts it",
+                self.course.nodes.get(s.node).map_or(0, |n| n.id),
+                s.seen_at_m
+            )));
         }
         let mut relocalized = false;
         if let Some(s) = sighting
