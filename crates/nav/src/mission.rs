@@ -2341,15 +2341,12 @@ impl Mission {
                     self.since_along_fix_m = 0.0;
                     self.floor_fixes += 1;
                 }
+                // (Past the tape's end the body may be on the node: see
+                // `Localization::past_end_m` below.)
                 if was_off.is_none()
                     && self.localization.off_tape.is_some()
                     && self.unconfirmed.is_none()
-                    && self.localization.passed_end
-                {
-                    // Past the tape's end: see `Localization::past_end_m`.
-                } else if was_off.is_none()
-                    && self.localization.off_tape.is_some()
-                    && self.unconfirmed.is_none()
+                    && !self.localization.passed_end
                 {
                     self.unconfirmed = Some(format!(
                         "the body did not turn as the tape of edge `{}` does",
