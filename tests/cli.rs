@@ -1583,8 +1583,8 @@ fn campaign_failures_since_fixed_reach_every_goal() {
         (
             "a wrong branch at a crossroad, then crossroads seen 1–3 m from any near the \
              estimate, each taken for the nearest on the map, and a goal on a line claimed \
-             5.09 m off; a crossroad where the map has none near the estimate now stops the \
-             mission, lost",
+             5.09 m off; a crossroad where the map has none near the estimate, and another \
+             about as near, now stops the mission, lost",
             "4309871424145485599",
             "7",
             "4,5,9",

@@ -13,7 +13,8 @@
 //!   plus the camera's look-ahead) is within [`MissionConfig::expected_radius_m`] of it, else
 //!   the crossroad node nearest the dead-reckoned position — a wrong node, which triggers a
 //!   re-plan — if it is within [`RELOCALIZE_RADIUS_M`] (plus [`RELOCALIZE_DRIFT`] of the
-//!   distance since the last fix) of it; farther, the robot is lost and the mission stops.
+//!   distance since the last fix) of it, or clearly the nearest (see
+//!   [`RELOCALIZE_CLEAR_RATIO`]); else the robot is lost and the mission stops.
 //!   Crossroads count only while the robot follows a line (walking blind it may cross other
 //!   tapes).
 
@@ -441,7 +442,26 @@ pub struct CrossroadSighting {
     pub plausible: bool,
     /// How far the node is from where the dead reckoning put the crossroad, m.
     pub seen_at_m: f64,
+    /// How far the next nearest crossroad of the map is from there, m.
+    pub runner_up_m: f64,
 }
+
+impl CrossroadSighting {
+    /// Whether the dead reckoning tells the node from every other crossroad of the map: one
+    /// that is not [`plausible`](Self::plausible) is still taken for the nearest when the next
+    /// nearest is at least [`RELOCALIZE_CLEAR_RATIO`] times as far.
+    pub fn unambiguous(&self) -> bool {
+        self.plausible || self.runner_up_m >= RELOCALIZE_CLEAR_RATIO * self.seen_at_m
+    }
+}
+
+/// A crossroad seen far from where the dead reckoning puts any (not
+/// [`plausible`](CrossroadSighting::plausible)) is taken for the nearest only when the next
+/// nearest is this many times as far; else the robot is lost. (After the seed course's wrong
+/// branch at tee 1, 2.7 m along the chord to cross 2, the next crossroad is 1.34 times as far
+/// as cross 2, which is the right one; on a randomized robot that had left a crossroad on the
+/// wrong branch, 1.12 times, and the nearest was the wrong one.)
+pub const RELOCALIZE_CLEAR_RATIO: f64 = 1.25;
 
 /// A crossroad that is not the expected one confirms the place only this near where the dead
 /// reckoning puts it, m, …
@@ -1212,6 +1232,11 @@ impl Localization {
                 .min_by(|&a, &b| dist(a).total_cmp(&dist(b)))?,
         };
         let (seen_at, since_fix) = (dist(node), self.since_fix_m);
+        // The next nearest crossroad: how clearly the dead reckoning tells them apart.
+        let runner_up_m = (0..self.course.nodes.len())
+            .filter(|&n| n != node && self.course.is_crossroad(n))
+            .map(dist)
+            .fold(f64::INFINITY, f64::min);
         if node == self.node && (self.at_junction || self.since_fix_m < REPEAT_SIGHTING_M) {
             // The same crossroad again, seen from its middle or just past it (the branches
             // come and go from the view as the body turns onto one): not a new fix.
@@ -1231,6 +1256,7 @@ impl Localization {
             expected: Some(node) == expected,
             plausible: seen_at <= RELOCALIZE_RADIUS_M + RELOCALIZE_DRIFT * since_fix,
             seen_at_m: seen_at,
+            runner_up_m,
         })
     }
 }
@@ -2549,16 +2575,18 @@ impl Mission {
         }
         if let Some(s) = sighting
             && !s.expected
-            && !s.plausible
+            && !s.unambiguous()
         {
-            // A crossroad where the map has none near the estimate: the place is not known,
-            // and taking the nearest crossroad for it has the robot claim goals where it is
-            // not (on randomized robots, 5.1 m off after a wrong branch). It stops, lost.
+            // A crossroad where the map has none near the estimate, and more than one about
+            // as near: the place is not known, and taking the nearest crossroad for it has the
+            // robot claim goals where it is not (on randomized robots, 5.1 m off after a wrong
+            // branch). It stops, lost.
             return self.stop(MissionFailure::Lost(format!(
-                "a crossroad seen where the map has none: the nearest, node {}, is {:.2} m from \
-                 where the estimate puts it",
+                "a crossroad seen where the map has none near the estimate: the nearest, node \
+                 {}, is {:.2} m from where the estimate puts it, the next {:.2} m",
                 self.course.nodes.get(s.node).map_or(0, |n| n.id),
-                s.seen_at_m
+                s.seen_at_m,
+                s.runner_up_m
             )));
         }
         let mut relocalized = false;
