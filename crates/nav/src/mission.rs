@@ -500,10 +500,8 @@ pub struct Localization {
     bend_shift: Option<BendFix>,
     /// The body did not turn through a bend of the tape it was believed on (this tick).
     bend_missed: bool,
-    /// The track ended because the estimate passed the tape's end with no node seen there.
-    passed_end: bool,
-    /// How far the body walked since the estimate passed the tape's end (m), until the next
-    /// fix or track.
+    /// How far the body walked since the estimate passed the tape's end with no node seen
+    /// there (m), until the next fix or track.
     past_end_m: Option<f64>,
     /// Each edge's floor boundaries along its tape (see [`floor_boundaries`]).
     boundaries: Vec<Vec<FloorBoundary>>,
@@ -718,7 +716,6 @@ impl Localization {
                 .collect(),
             bend_shift: None,
             bend_missed: false,
-            passed_end: false,
             past_end_m: None,
             boundaries: course
                 .edges
@@ -915,7 +912,6 @@ impl Localization {
                     let (end, _) = heading_at(len);
                     let over = k.s + forward_m - len;
                     let heading = self.heading;
-                    self.passed_end = true;
                     self.past_end_m = Some(over);
                     self.leave_tape(
                         t.edge,
@@ -2341,7 +2337,6 @@ impl Mission {
                 let was_off = self.localization.off_tape;
                 self.localization.bend_shift = None;
                 self.localization.bend_missed = false;
-                self.localization.passed_end = false;
                 self.localization
                     .follow_tape(t, p.moved.x, p.turned_rad, p.line, p.crossroad);
                 if self.localization.bend_missed && self.unconfirmed.is_none() {
@@ -2372,7 +2367,7 @@ impl Mission {
                 if was_off.is_none()
                     && self.localization.off_tape.is_some()
                     && self.unconfirmed.is_none()
-                    && !self.localization.passed_end
+                    && self.localization.past_end_m.is_none()
                 {
                     self.unconfirmed = Some(format!(
                         "the body did not turn as the tape of edge `{}` does",
